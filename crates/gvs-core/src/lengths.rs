@@ -1,0 +1,68 @@
+//! Length kinematics (M9) of actuators and sensors, the actuation matrix (M7)
+//! as its exact gradient (`dy/dq = B^T`), and the derivative of `B(q) u`.
+//!
+//! At a quadrature point with strain `xi = [w; v]` and offset `d`, the path
+//! tangent is `t~ = v + w x d + d'` (M6), and with `C = [skew(d); I]` (6x3):
+//! `dy = (C t)^T dxi`, the load per unit tension is `C t = [d x t; t]`, and its
+//! derivative is `H = C (I - t t^T) C^T / |t~|`.
+
+use crate::lie::{ang, lin, skew};
+use crate::model::{LengthPath, Model};
+use nalgebra::{DMatrix, Matrix3, Matrix6, Vector6};
+
+/// Length change of a path, m: `sum w (|t~(q)| - |t~(xi*)|)`.
+pub fn length_change(model: &Model, path: &LengthPath, q: &[f64]) -> f64 {
+    let mut y = 0.0;
+    for p in &path.points {
+        let s = model.soft(p.link).expect("length points lie on soft links");
+        let xi = s.basis.strain(&p.basis, &q[s.dof_offset..]);
+        let t = lin(&xi) + ang(&xi).cross(&p.d) + p.d_prime;
+        y += p.weight * (t.norm() - p.reference_norm);
+    }
+    y
+}
+
+/// `out += scale * B_k(q)`, the gradient of the path's length change (M7).
+pub fn add_gradient(model: &Model, path: &LengthPath, q: &[f64], scale: f64, out: &mut [f64]) {
+    for p in &path.points {
+        let s = model.soft(p.link).expect("length points lie on soft links");
+        let xi = s.basis.strain(&p.basis, &q[s.dof_offset..]);
+        let tt = lin(&xi) + ang(&xi).cross(&p.d) + p.d_prime;
+        let t = tt / tt.norm();
+        let psi = Vector6::new(0.0, 0.0, 0.0, t[0], t[1], t[2]);
+        let m = p.d.cross(&t);
+        let psi = Vector6::new(m[0], m[1], m[2], psi[3], psi[4], psi[5]) * (p.weight * scale);
+        s.basis.add_transpose(&p.basis, &psi, &mut out[s.dof_offset..]);
+    }
+}
+
+/// `out += scale * dB_k/dq` (n x n, symmetric): the geometric stiffness of a
+/// unit tension along the path.
+pub fn add_hessian(model: &Model, path: &LengthPath, q: &[f64], scale: f64, out: &mut DMatrix<f64>) {
+    for p in &path.points {
+        let s = model.soft(p.link).expect("length points lie on soft links");
+        let xi = s.basis.strain(&p.basis, &q[s.dof_offset..]);
+        let tt = lin(&xi) + ang(&xi).cross(&p.d) + p.d_prime;
+        let norm = tt.norm();
+        let t = tt / norm;
+        let proj = (Matrix3::identity() - t * t.transpose()) / norm;
+        let dx = skew(&p.d);
+        // H = C P C^T with C = [dx; I].
+        let mut h = Matrix6::zeros();
+        h.fixed_view_mut::<3, 3>(0, 0).copy_from(&(dx * proj * dx.transpose()));
+        h.fixed_view_mut::<3, 3>(0, 3).copy_from(&(dx * proj));
+        h.fixed_view_mut::<3, 3>(3, 0).copy_from(&(proj * dx.transpose()));
+        h.fixed_view_mut::<3, 3>(3, 3).copy_from(&proj);
+        let w = p.weight * scale;
+        let n = s.basis.n_dof();
+        let mut entries = [(0usize, 0.0f64); 6 * (crate::basis::MAX_ORDER + 1)];
+        for (i, e) in entries.iter_mut().take(n).enumerate() {
+            *e = s.basis.column_entry(&p.basis, i);
+        }
+        for (i, &(ci, vi)) in entries[..n].iter().enumerate() {
+            for (j, &(cj, vj)) in entries[..n].iter().enumerate() {
+                out[(s.dof_offset + i, s.dof_offset + j)] += w * h[(ci, cj)] * vi * vj;
+            }
+        }
+    }
+}

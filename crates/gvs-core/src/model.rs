@@ -1,0 +1,840 @@
+//! The immutable robot model: links, strain bases, stiffness, actuator and
+//! sensor paths, quadrature, built once from a [`RobotSpec`] and validated.
+
+use crate::basis::{BasisPoint, StrainBasis, COMPONENT_NAMES};
+use crate::error::{Error, Result};
+use crate::lie::Se3;
+use crate::quadrature::gauss_legendre_unit;
+use crate::robot_file::{ArcLength, CalibrationSpec, RobotSpec};
+use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
+
+/// Gauss points of a Magnus step, relative to its width: `1/2 -+ sqrt(3)/6`.
+pub const GAUSS2: [f64; 2] = [0.5 - 0.288_675_134_594_812_9, 0.5 + 0.288_675_134_594_812_9];
+
+/// A soft (deformable) link.
+#[derive(Clone, Debug)]
+pub struct SoftLink {
+    /// Strain basis.
+    pub basis: StrainBasis,
+    /// First generalised coordinate of the link in the global `q`.
+    pub dof_offset: usize,
+    /// `Sigma = diag(GJ, EIy, EIz, EA, GAy, GAz)` of the bare section (N m^2, N).
+    pub section_stiffness: [f64; 6],
+    /// Mass per unit length, kg/m.
+    pub mass_per_length: f64,
+    /// Number of Magnus intervals.
+    pub intervals: usize,
+}
+
+/// A rigid link: `g_end = g_start exp(hat(twist))`.
+#[derive(Clone, Debug)]
+pub struct RigidLink {
+    /// Constant twist over the whole link (`[0,0,0, L,0,0]` for a straight connector).
+    pub twist: Vector6<f64>,
+    /// Mass, kg, lumped at the middle.
+    pub mass: f64,
+}
+
+/// Link kinds.
+#[derive(Clone, Debug)]
+pub enum LinkKind {
+    /// Deformable, with strain coordinates.
+    Soft(SoftLink),
+    /// Rigid connector.
+    Rigid(RigidLink),
+}
+
+/// One link of the serial chain.
+#[derive(Clone, Debug)]
+pub struct Link {
+    /// Name from the robot file.
+    pub name: String,
+    /// Arc length of the link's start along the backbone, m.
+    pub start: f64,
+    /// Arc length of the link, m.
+    pub length: f64,
+    /// Soft or rigid.
+    pub kind: LinkKind,
+}
+
+/// How an actuator or sensor is routed: its local offset `d(X)` from the backbone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Routing {
+    /// Constant offset `[0, r cos(theta), r sin(theta)]`.
+    Straight {
+        /// Radius, m.
+        radius: f64,
+        /// Angle from local y towards local z, rad.
+        angle: f64,
+    },
+    /// Helix: the angle grows by `2 pi turns_per_m` per metre of arc length.
+    Helical {
+        /// Radius, m.
+        radius: f64,
+        /// Angle at arc length 0, rad.
+        angle: f64,
+        /// Turns per metre of arc length.
+        turns_per_m: f64,
+    },
+}
+
+impl Routing {
+    /// Offset `d(X)` and its derivative `d'(X)` at backbone arc length `x`.
+    pub fn offset(&self, x: f64) -> (Vector3<f64>, Vector3<f64>) {
+        match *self {
+            Routing::Straight { radius, angle } => {
+                (Vector3::new(0.0, radius * angle.cos(), radius * angle.sin()), Vector3::zeros())
+            }
+            Routing::Helical { radius, angle, turns_per_m } => {
+                let rate = 2.0 * std::f64::consts::PI * turns_per_m;
+                let th = angle + rate * x;
+                (
+                    Vector3::new(0.0, radius * th.cos(), radius * th.sin()),
+                    Vector3::new(0.0, -radius * rate * th.sin(), radius * rate * th.cos()),
+                )
+            }
+        }
+    }
+}
+
+/// A quadrature point of a length integral (M9).
+#[derive(Clone, Copy, Debug)]
+pub struct LengthPoint {
+    /// Index of the soft link.
+    pub link: usize,
+    /// Basis values at the point.
+    pub basis: BasisPoint,
+    /// Quadrature weight, m.
+    pub weight: f64,
+    /// Local offset `d`, m.
+    pub d: Vector3<f64>,
+    /// `d'(X)`.
+    pub d_prime: Vector3<f64>,
+    /// `|t~(xi*)|` at the point.
+    pub reference_norm: f64,
+}
+
+/// The quadrature of one actuator's or sensor's length integral.
+#[derive(Clone, Debug, Default)]
+pub struct LengthPath {
+    /// Quadrature points over the span (only on soft links: rigid links do not stretch).
+    pub points: Vec<LengthPoint>,
+}
+
+/// Whether an actuator's length or its tension is commanded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Control {
+    /// Length-controlled (push-pull rod): the length change is the input, the force an unknown.
+    Length,
+    /// Force-controlled (tendon): the tension is the input.
+    Force,
+}
+
+/// An actuator.
+#[derive(Clone, Debug)]
+pub struct Actuator {
+    /// Name.
+    pub name: String,
+    /// Length- or force-controlled.
+    pub control: Control,
+    /// Routing.
+    pub routing: Routing,
+    /// Start arc length, m.
+    pub start: f64,
+    /// End arc length, m.
+    pub end: f64,
+    /// Absolute length reading of the straight arm, m.
+    pub nominal_length: f64,
+    /// Bending stiffness `E_r I_r` the rod adds to the soft links it passes, N m^2.
+    pub rod_bending_stiffness: f64,
+    /// Length quadrature.
+    pub path: LengthPath,
+}
+
+/// A stretch sensor piece.
+#[derive(Clone, Debug)]
+pub struct Sensor {
+    /// Name.
+    pub name: String,
+    /// Soft link index.
+    pub link: usize,
+    /// Start arc length along the backbone, m.
+    pub start: f64,
+    /// End arc length along the backbone, m.
+    pub end: f64,
+    /// Routing.
+    pub routing: Routing,
+    /// Rest length of the sensor path, m.
+    pub rest_length: f64,
+    /// Calibration, if given.
+    pub calibration: Option<CalibrationSpec>,
+    /// Length quadrature.
+    pub path: LengthPath,
+}
+
+/// A kinematic segment between two consecutive nodes of the chain.
+#[derive(Clone, Copy, Debug)]
+pub struct Segment {
+    /// Link index.
+    pub link: usize,
+    /// Arc length at the segment start, m.
+    pub x0: f64,
+    /// Width, m.
+    pub h: f64,
+}
+
+/// Where a point lies on the chain and how to reach it from its segment's start.
+#[derive(Clone, Copy, Debug)]
+pub struct ChainPoint {
+    /// Arc length, m.
+    pub x: f64,
+    /// Segment index.
+    pub segment: usize,
+    /// Offset from the segment start, m.
+    pub a: f64,
+    /// Basis values at the two Gauss points of the partial step (soft segments).
+    pub b: [BasisPoint; 2],
+}
+
+/// A lumped mass at a chain point.
+#[derive(Clone, Copy, Debug)]
+pub struct MassPoint {
+    /// The point.
+    pub point: ChainPoint,
+    /// Mass, kg.
+    pub mass: f64,
+}
+
+/// The immutable model. Build once; share between threads; pass with a
+/// [`Workspace`](crate::workspace::Workspace) to the algorithms.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// Robot name.
+    pub name: String,
+    /// Links from base to tip.
+    pub links: Vec<Link>,
+    /// Base pose in the global frame.
+    pub base: Se3<f64>,
+    /// Gravitational acceleration in the global frame, m/s^2.
+    pub gravity: Vector3<f64>,
+    /// Actuators in file order.
+    pub actuators: Vec<Actuator>,
+    /// Sensors in file order.
+    pub sensors: Vec<Sensor>,
+    /// Total number of generalised coordinates.
+    pub n_dof: usize,
+    /// Backbone arc length, m.
+    pub length: f64,
+    /// Generalised stiffness `K` (M5), n x n.
+    pub stiffness: DMatrix<f64>,
+    /// Kinematic segments in chain order.
+    pub segments: Vec<Segment>,
+    /// Basis values at the two Gauss points of every segment (soft segments).
+    pub segment_basis: Vec<[BasisPoint; 2]>,
+    /// Distributed and lumped masses as point masses (soft-link Gauss points,
+    /// rigid links, point masses), sorted by segment.
+    pub mass_points: Vec<MassPoint>,
+    /// For each segment, the range of `mass_points` on it.
+    pub mass_ranges: Vec<(usize, usize)>,
+}
+
+fn finite(key: &str, v: f64) -> Result<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::robot(key, format!("must be a finite number, got {v}")))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<f64> {
+    finite(key, v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::robot(key, format!("must be > 0, got {v}")))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<f64> {
+    finite(key, v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::robot(key, format!("must be >= 0, got {v}")))
+    }
+}
+
+/// Cowper's shear coefficient of a hollow circular section.
+fn cowper_annulus(nu: f64, ri: f64, ro: f64) -> f64 {
+    let m = ri / ro;
+    let m2 = m * m;
+    let a = (1.0 + m2) * (1.0 + m2);
+    6.0 * (1.0 + nu) * a / ((7.0 + 6.0 * nu) * a + (20.0 + 12.0 * nu) * m2)
+}
+
+impl Model {
+    /// Parses and validates a robot file.
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        let de = toml::Deserializer::parse(text).map_err(|e| toml_error(text, "", &e))?;
+        let spec: RobotSpec = serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            toml_error(text, &key, e.inner())
+        })?;
+        Self::from_spec(&spec)
+    }
+
+    /// Validates a deserialised robot description and precomputes everything
+    /// that does not depend on `q`.
+    pub fn from_spec(spec: &RobotSpec) -> Result<Self> {
+        let disc = spec.discretization.clone();
+        let default_intervals = disc.as_ref().and_then(|d| d.intervals).unwrap_or(8);
+        let length_points = disc.as_ref().and_then(|d| d.length_points).unwrap_or(6);
+        if default_intervals == 0 {
+            return Err(Error::robot("discretization.intervals", "must be >= 1, got 0"));
+        }
+        if length_points == 0 || length_points > 32 {
+            return Err(Error::robot(
+                "discretization.length_points",
+                format!("must be in 1..=32, got {length_points}"),
+            ));
+        }
+        if spec.links.is_empty() {
+            return Err(Error::robot("links", "the chain is empty: at least one link is required"));
+        }
+        let gravity = match spec.gravity {
+            Some(g) => {
+                for (i, v) in g.iter().enumerate() {
+                    finite(&format!("gravity[{i}]"), *v)?;
+                }
+                Vector3::from(g)
+            }
+            None => Vector3::zeros(),
+        };
+        let base = match &spec.base {
+            None => Se3::identity(),
+            Some(b) => {
+                let p = b.position.unwrap_or([0.0; 3]);
+                for (i, v) in p.iter().enumerate() {
+                    finite(&format!("base.position[{i}]"), *v)?;
+                }
+                let r = match b.rotation {
+                    None => Matrix3::identity(),
+                    Some(rows) => {
+                        for (i, row) in rows.iter().enumerate() {
+                            for (j, v) in row.iter().enumerate() {
+                                finite(&format!("base.rotation[{i}][{j}]"), *v)?;
+                            }
+                        }
+                        Matrix3::from_fn(|i, j| rows[i][j])
+                    }
+                };
+                let orth = (r.transpose() * r - Matrix3::identity()).abs().max();
+                if orth > 1e-9 || r.determinant() < 0.0 {
+                    return Err(Error::robot(
+                        "base.rotation",
+                        format!("must be a rotation matrix (R^T R = I, det R = 1); |R^T R - I| = {orth:.3e}"),
+                    ));
+                }
+                Se3 { r, p: Vector3::from(p) }
+            }
+        };
+
+        // Links.
+        let mut links = Vec::with_capacity(spec.links.len());
+        let mut start = 0.0;
+        let mut n_dof = 0;
+        for (i, ls) in spec.links.iter().enumerate() {
+            let key = format!("links[{i}]");
+            if links.iter().any(|l: &Link| l.name == ls.name) {
+                return Err(Error::robot(format!("{key}.name"), format!("duplicate link name {:?}", ls.name)));
+            }
+            let length = positive(&format!("{key}.length"), ls.length)?;
+            let kind = match ls.kind.as_str() {
+                "soft" => {
+                    for (field, set) in [("mass", ls.mass.is_some())] {
+                        if set {
+                            return Err(Error::robot(
+                                format!("{key}.{field}"),
+                                "only rigid links take `mass`; use section.density or mass_per_length",
+                            ));
+                        }
+                    }
+                    let mut orders = [None; 6];
+                    let strain = ls.strain.as_ref().ok_or_else(|| {
+                        Error::robot(format!("{key}.strain"), "a soft link needs strain orders, e.g. { bend_y = 3 }")
+                    })?;
+                    for (name, &order) in strain {
+                        let c = COMPONENT_NAMES.iter().position(|n| n == name).ok_or_else(|| {
+                            Error::robot(
+                                format!("{key}.strain.{name}"),
+                                format!("unknown strain component {name:?}; expected one of {COMPONENT_NAMES:?}"),
+                            )
+                        })?;
+                        if order > crate::basis::MAX_ORDER {
+                            return Err(Error::robot(
+                                format!("{key}.strain.{name}"),
+                                format!("order {order} above the maximum {}", crate::basis::MAX_ORDER),
+                            ));
+                        }
+                        orders[c] = Some(order);
+                    }
+                    let basis = StrainBasis::new(orders);
+                    if basis.n_dof() == 0 {
+                        return Err(Error::robot(format!("{key}.strain"), "no active strain component"));
+                    }
+                    let (section_stiffness, mass_per_length) = match (&ls.section, &ls.stiffness) {
+                        (Some(_), Some(_)) => {
+                            return Err(Error::robot(
+                                format!("{key}.stiffness"),
+                                "give either `section` or `stiffness`, not both",
+                            ))
+                        }
+                        (None, None) => {
+                            return Err(Error::robot(
+                                format!("{key}.section"),
+                                "a soft link needs `section` (geometry + material) or `stiffness`",
+                            ))
+                        }
+                        (Some(s), None) => {
+                            let k = format!("{key}.section");
+                            let ro = positive(&format!("{k}.outer_radius"), s.outer_radius)?;
+                            let ri = non_negative(&format!("{k}.inner_radius"), s.inner_radius.unwrap_or(0.0))?;
+                            if ri >= ro {
+                                return Err(Error::robot(
+                                    format!("{k}.inner_radius"),
+                                    format!("must be below outer_radius {ro}, got {ri}"),
+                                ));
+                            }
+                            let e = positive(&format!("{k}.youngs_modulus"), s.youngs_modulus)?;
+                            let nu = finite(&format!("{k}.poisson_ratio"), s.poisson_ratio.unwrap_or(0.5))?;
+                            if !(-1.0 < nu && nu <= 0.5) {
+                                return Err(Error::robot(
+                                    format!("{k}.poisson_ratio"),
+                                    format!("must be in (-1, 0.5], got {nu}"),
+                                ));
+                            }
+                            let g = match s.shear_modulus {
+                                Some(g) => positive(&format!("{k}.shear_modulus"), g)?,
+                                None => e / (2.0 * (1.0 + nu)),
+                            };
+                            let kappa = match s.shear_coefficient {
+                                Some(kp) => positive(&format!("{k}.shear_coefficient"), kp)?,
+                                None => cowper_annulus(nu, ri, ro),
+                            };
+                            let rho = non_negative(&format!("{k}.density"), s.density.unwrap_or(0.0))?;
+                            let area = std::f64::consts::PI * (ro * ro - ri * ri);
+                            let inertia = std::f64::consts::PI * (ro.powi(4) - ri.powi(4)) / 4.0;
+                            (
+                                [g * 2.0 * inertia, e * inertia, e * inertia, e * area, kappa * g * area, kappa * g * area],
+                                rho * area,
+                            )
+                        }
+                        (None, Some(st)) => {
+                            let k = format!("{key}.stiffness");
+                            let vals = [
+                                positive(&format!("{k}.GJ"), st.GJ)?,
+                                positive(&format!("{k}.EIy"), st.EIy)?,
+                                positive(&format!("{k}.EIz"), st.EIz)?,
+                                positive(&format!("{k}.EA"), st.EA)?,
+                                positive(&format!("{k}.GAy"), st.GAy)?,
+                                positive(&format!("{k}.GAz"), st.GAz)?,
+                            ];
+                            let m = non_negative(&format!("{key}.mass_per_length"), ls.mass_per_length.unwrap_or(0.0))?;
+                            (vals, m)
+                        }
+                    };
+                    if ls.section.is_some() && ls.mass_per_length.is_some() {
+                        return Err(Error::robot(
+                            format!("{key}.mass_per_length"),
+                            "with `section`, the mass comes from section.density",
+                        ));
+                    }
+                    let intervals = ls.intervals.unwrap_or(default_intervals);
+                    if intervals == 0 {
+                        return Err(Error::robot(format!("{key}.intervals"), "must be >= 1, got 0"));
+                    }
+                    let soft = SoftLink { basis, dof_offset: n_dof, section_stiffness, mass_per_length, intervals };
+                    n_dof += soft.basis.n_dof();
+                    LinkKind::Soft(soft)
+                }
+                "rigid" => {
+                    for (field, set) in [
+                        ("strain", ls.strain.is_some()),
+                        ("section", ls.section.is_some()),
+                        ("stiffness", ls.stiffness.is_some()),
+                        ("mass_per_length", ls.mass_per_length.is_some()),
+                        ("intervals", ls.intervals.is_some()),
+                    ] {
+                        if set {
+                            return Err(Error::robot(format!("{key}.{field}"), "not allowed on a rigid link"));
+                        }
+                    }
+                    let mass = non_negative(&format!("{key}.mass"), ls.mass.unwrap_or(0.0))?;
+                    LinkKind::Rigid(RigidLink { twist: Vector6::new(0.0, 0.0, 0.0, length, 0.0, 0.0), mass })
+                }
+                other => {
+                    return Err(Error::robot(
+                        format!("{key}.type"),
+                        format!("unknown link type {other:?}; expected \"soft\" or \"rigid\""),
+                    ))
+                }
+            };
+            links.push(Link { name: ls.name.clone(), start, length, kind });
+            start += length;
+        }
+        let total_length = start;
+        if n_dof == 0 {
+            return Err(Error::robot("links", "the chain has no soft link: nothing can deform"));
+        }
+
+        // Actuators.
+        let mut actuators: Vec<Actuator> = Vec::with_capacity(spec.actuators.len());
+        for (i, a) in spec.actuators.iter().enumerate() {
+            let key = format!("actuators[{i}]");
+            if actuators.iter().any(|x| x.name == a.name) {
+                return Err(Error::robot(format!("{key}.name"), format!("duplicate actuator name {:?}", a.name)));
+            }
+            let control = match a.control.as_str() {
+                "length" => Control::Length,
+                "force" => Control::Force,
+                other => {
+                    return Err(Error::robot(
+                        format!("{key}.control"),
+                        format!("unknown control {other:?}; expected \"length\" or \"force\""),
+                    ))
+                }
+            };
+            let radius = non_negative(&format!("{key}.radius"), a.radius)?;
+            let angle = finite(&format!("{key}.angle_deg"), a.angle_deg)?.to_radians();
+            let s = non_negative(&format!("{key}.start"), a.start.unwrap_or(0.0))?;
+            let e = finite(&format!("{key}.end"), a.end)?;
+            if e <= s {
+                return Err(Error::robot(format!("{key}.end"), format!("must be above start {s}, got {e}")));
+            }
+            if e > total_length * (1.0 + 1e-12) {
+                return Err(Error::robot(
+                    format!("{key}.end"),
+                    format!("ends beyond the robot: {e} m > backbone length {total_length} m"),
+                ));
+            }
+            let e = e.min(total_length);
+            let routing = match a.helix_turns_per_m {
+                None => Routing::Straight { radius, angle },
+                Some(t) => Routing::Helical { radius, angle, turns_per_m: finite(&format!("{key}.helix_turns_per_m"), t)? },
+            };
+            let rod_bending_stiffness = match &a.rod {
+                None => 0.0,
+                Some(r) => {
+                    let er = positive(&format!("{key}.rod.youngs_modulus"), r.youngs_modulus)?;
+                    let rr = positive(&format!("{key}.rod.radius"), r.radius)?;
+                    er * std::f64::consts::PI * rr.powi(4) / 4.0
+                }
+            };
+            let path = length_path(&links, routing, s, e, length_points);
+            let nominal_length = match a.nominal_length {
+                Some(v) => positive(&format!("{key}.nominal_length"), v)?,
+                None => e - s,
+            };
+            actuators.push(Actuator {
+                name: a.name.clone(),
+                control,
+                routing,
+                start: s,
+                end: e,
+                nominal_length,
+                rod_bending_stiffness,
+                path,
+            });
+        }
+
+        // Sensors.
+        let mut sensors: Vec<Sensor> = Vec::with_capacity(spec.sensors.len());
+        for (i, sp) in spec.sensors.iter().enumerate() {
+            let key = format!("sensors[{i}]");
+            if sensors.iter().any(|x| x.name == sp.name) || actuators.iter().any(|x| x.name == sp.name) {
+                return Err(Error::robot(format!("{key}.name"), format!("duplicate name {:?}", sp.name)));
+            }
+            let li = links.iter().position(|l| l.name == sp.link).ok_or_else(|| {
+                Error::robot(format!("{key}.link"), format!("no link named {:?}", sp.link))
+            })?;
+            let link = &links[li];
+            if !matches!(link.kind, LinkKind::Soft(_)) {
+                return Err(Error::robot(format!("{key}.link"), format!("link {:?} is rigid: sensors go on soft links", sp.link)));
+            }
+            let s = non_negative(&format!("{key}.start"), sp.start)?;
+            let e = finite(&format!("{key}.end"), sp.end)?;
+            if e <= s {
+                return Err(Error::robot(format!("{key}.end"), format!("must be above start {s}, got {e}")));
+            }
+            if e > link.length * (1.0 + 1e-12) {
+                return Err(Error::robot(
+                    format!("{key}.end"),
+                    format!("interval [{s}, {e}] m lies outside link {:?} of length {} m", sp.link, link.length),
+                ));
+            }
+            let radius = non_negative(&format!("{key}.radius"), sp.radius)?;
+            let angle = finite(&format!("{key}.angle_deg"), sp.angle_deg)?.to_radians();
+            let routing = Routing::Straight { radius, angle };
+            if let Some(c) = &sp.calibration {
+                finite(&format!("{key}.calibration.a"), c.a)?;
+                finite(&format!("{key}.calibration.b"), c.b)?;
+                finite(&format!("{key}.calibration.c"), c.c)?;
+                if let Some(r0) = c.r0 {
+                    positive(&format!("{key}.calibration.r0"), r0)?;
+                }
+            }
+            let (gs, ge) = (link.start + s, link.start + e.min(link.length));
+            let path = length_path(&links, routing, gs, ge, length_points);
+            let rest_length: f64 = path.points.iter().map(|p| p.weight * p.reference_norm).sum();
+            sensors.push(Sensor {
+                name: sp.name.clone(),
+                link: li,
+                start: gs,
+                end: ge,
+                routing,
+                rest_length,
+                calibration: sp.calibration,
+                path,
+            });
+        }
+
+        // Segments.
+        let mut segments = Vec::new();
+        let mut segment_basis = Vec::new();
+        for (li, link) in links.iter().enumerate() {
+            match &link.kind {
+                LinkKind::Soft(s) => {
+                    let h = link.length / s.intervals as f64;
+                    for j in 0..s.intervals {
+                        let x0 = link.start + j as f64 * h;
+                        segments.push(Segment { link: li, x0, h });
+                        let sl = |f: f64| BasisPoint::at((j as f64 + f) / s.intervals as f64);
+                        segment_basis.push([sl(GAUSS2[0]), sl(GAUSS2[1])]);
+                    }
+                }
+                LinkKind::Rigid(_) => {
+                    segments.push(Segment { link: li, x0: link.start, h: link.length });
+                    segment_basis.push([BasisPoint::at(0.0); 2]);
+                }
+            }
+        }
+
+        let mut model = Model {
+            name: spec.name.clone().unwrap_or_else(|| "robot".into()),
+            links,
+            base,
+            gravity,
+            actuators,
+            sensors,
+            n_dof,
+            length: total_length,
+            stiffness: DMatrix::zeros(n_dof, n_dof),
+            segments,
+            segment_basis,
+            mass_points: Vec::new(),
+            mass_ranges: Vec::new(),
+        };
+        model.stiffness = model.assemble_stiffness();
+
+        // Mass points: two Gauss points per soft segment, the middle of rigid links, point masses.
+        let mut masses = Vec::new();
+        for (si, seg) in model.segments.iter().enumerate() {
+            match &model.links[seg.link].kind {
+                LinkKind::Soft(s) => {
+                    if s.mass_per_length > 0.0 {
+                        for f in GAUSS2 {
+                            let point = model.locate_in_segment(si, seg.x0 + f * seg.h);
+                            masses.push(MassPoint { point, mass: s.mass_per_length * seg.h * 0.5 });
+                        }
+                    }
+                }
+                LinkKind::Rigid(r) => {
+                    if r.mass > 0.0 {
+                        let point = model.locate_in_segment(si, seg.x0 + 0.5 * seg.h);
+                        masses.push(MassPoint { point, mass: r.mass });
+                    }
+                }
+            }
+        }
+        for (i, m) in spec.masses.iter().enumerate() {
+            let key = format!("masses[{i}]");
+            let mass = non_negative(&format!("{key}.mass"), m.mass)?;
+            let x = match &m.at {
+                ArcLength::Metres(x) => *x,
+                ArcLength::Named(n) if n == "tip" => total_length,
+                ArcLength::Named(n) => {
+                    return Err(Error::robot(format!("{key}.at"), format!("expected an arc length in m or \"tip\", got {n:?}")))
+                }
+            };
+            let point = model
+                .locate(x)
+                .map_err(|_| Error::robot(format!("{key}.at"), format!("{x} m lies outside the backbone [0, {total_length}] m")))?;
+            masses.push(MassPoint { point, mass });
+        }
+        masses.sort_by_key(|m| m.point.segment);
+        let mut ranges = vec![(0, 0); model.segments.len()];
+        let mut k = 0;
+        for (si, r) in ranges.iter_mut().enumerate() {
+            let s = k;
+            while k < masses.len() && masses[k].point.segment == si {
+                k += 1;
+            }
+            *r = (s, k);
+        }
+        model.mass_points = masses;
+        model.mass_ranges = ranges;
+        Ok(model)
+    }
+
+    /// Bending stiffness added by rods to soft link `li` at arc length `x`.
+    fn rod_stiffness_at(&self, x: f64) -> f64 {
+        self.actuators
+            .iter()
+            .filter(|a| a.start <= x && x <= a.end)
+            .map(|a| a.rod_bending_stiffness)
+            .sum()
+    }
+
+    /// `Sigma(X)` of soft link `li` at arc length `x` (bare section + rods passing there).
+    pub fn section_stiffness_at(&self, li: usize, x: f64) -> [f64; 6] {
+        let LinkKind::Soft(s) = &self.links[li].kind else { return [0.0; 6] };
+        let mut k = s.section_stiffness;
+        let r = self.rod_stiffness_at(x);
+        k[1] += r;
+        k[2] += r;
+        k
+    }
+
+    fn assemble_stiffness(&self) -> DMatrix<f64> {
+        let mut kmat = DMatrix::zeros(self.n_dof, self.n_dof);
+        for (li, link) in self.links.iter().enumerate() {
+            let LinkKind::Soft(s) = &link.kind else { continue };
+            // Split at rod ends inside the link so Sigma is constant on each piece.
+            let mut cuts = vec![link.start, link.start + link.length];
+            for a in &self.actuators {
+                for c in [a.start, a.end] {
+                    if c > link.start && c < link.start + link.length {
+                        cuts.push(c);
+                    }
+                }
+            }
+            cuts.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            cuts.dedup_by(|a, b| (*a - *b).abs() < 1e-15);
+            let max_order = s.basis.orders.iter().flatten().copied().max().unwrap_or(0);
+            let (nodes, weights) = gauss_legendre_unit(max_order + 1);
+            let n = s.basis.n_dof();
+            for piece in cuts.windows(2) {
+                let (a, b) = (piece[0], piece[1]);
+                let sig = self.section_stiffness_at(li, 0.5 * (a + b));
+                for (t, w) in nodes.iter().zip(&weights) {
+                    let x = a + t * (b - a);
+                    let bp = BasisPoint::at((x - link.start) / link.length);
+                    for i in 0..n {
+                        let (ci, vi) = s.basis.column_entry(&bp, i);
+                        for j in 0..n {
+                            let (cj, vj) = s.basis.column_entry(&bp, j);
+                            if ci == cj {
+                                kmat[(s.dof_offset + i, s.dof_offset + j)] += w * (b - a) * sig[ci] * vi * vj;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        kmat
+    }
+
+    /// Finds the chain point at backbone arc length `x` (m).
+    pub fn locate(&self, x: f64) -> Result<ChainPoint> {
+        let tol = 1e-12 * self.length.max(1.0);
+        if !x.is_finite() || x < -tol || x > self.length + tol {
+            return Err(Error::arg("at", format!("arc length {x} m lies outside the backbone [0, {}] m", self.length)));
+        }
+        let x = x.clamp(0.0, self.length);
+        let mut si = self.segments.len() - 1;
+        for (i, s) in self.segments.iter().enumerate() {
+            if x <= s.x0 + s.h {
+                si = i;
+                break;
+            }
+        }
+        Ok(self.locate_in_segment(si, x))
+    }
+
+    /// The chain point at `x` inside segment `si`.
+    pub fn locate_in_segment(&self, si: usize, x: f64) -> ChainPoint {
+        let seg = self.segments[si];
+        let a = (x - seg.x0).clamp(0.0, seg.h);
+        let link = &self.links[seg.link];
+        let b = match &link.kind {
+            LinkKind::Soft(_) => {
+                let f = |g: f64| BasisPoint::at(((seg.x0 + g * a) - link.start) / link.length);
+                [f(GAUSS2[0]), f(GAUSS2[1])]
+            }
+            LinkKind::Rigid(_) => [BasisPoint::at(0.0); 2],
+        };
+        ChainPoint { x, segment: si, a, b }
+    }
+
+    /// The soft link and its basis, if link `li` is soft.
+    pub fn soft(&self, li: usize) -> Option<&SoftLink> {
+        match &self.links[li].kind {
+            LinkKind::Soft(s) => Some(s),
+            LinkKind::Rigid(_) => None,
+        }
+    }
+
+    /// Indices of the length-controlled actuators.
+    pub fn length_controlled(&self) -> impl Iterator<Item = usize> + '_ {
+        self.actuators.iter().enumerate().filter(|(_, a)| a.control == Control::Length).map(|(i, _)| i)
+    }
+
+    /// Number of length-controlled actuators.
+    pub fn n_length_controlled(&self) -> usize {
+        self.length_controlled().count()
+    }
+
+    /// Total mass of the robot, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.mass_points.iter().map(|m| m.mass).sum()
+    }
+}
+
+/// Quadrature of a length integral over backbone arc `[s, e]`: on every soft
+/// link it crosses, `n` Gauss points on each of that link's Magnus intervals
+/// within the span.
+fn length_path(links: &[Link], routing: Routing, s: f64, e: f64, n: usize) -> LengthPath {
+    let (nodes, weights) = gauss_legendre_unit(n);
+    let mut points = Vec::new();
+    for (li, link) in links.iter().enumerate() {
+        let LinkKind::Soft(soft) = &link.kind else { continue };
+        let h = link.length / soft.intervals as f64;
+        for j in 0..soft.intervals {
+            let a = (link.start + j as f64 * h).max(s);
+            let b = (link.start + (j + 1) as f64 * h).min(e);
+            if b - a <= 1e-15 {
+                continue;
+            }
+            for (t, w) in nodes.iter().zip(&weights) {
+                let x = a + t * (b - a);
+                let (d, d_prime) = routing.offset(x);
+                let reference_norm = (Vector3::x() + d_prime).norm();
+                points.push(LengthPoint {
+                    link: li,
+                    basis: BasisPoint::at((x - link.start) / link.length),
+                    weight: w * (b - a),
+                    d,
+                    d_prime,
+                    reference_norm,
+                });
+            }
+        }
+    }
+    LengthPath { points }
+}
+
+fn toml_error(text: &str, key: &str, e: &toml::de::Error) -> Error {
+    let line = e.span().map(|sp| text[..sp.start.min(text.len())].matches('\n').count() + 1);
+    let key = if key.is_empty() || key == "." { "<file>".to_string() } else { key.to_string() };
+    Error::RobotFile { key, message: e.message().to_string(), line }
+}

@@ -1,0 +1,290 @@
+//! The robot file: a TOML description of a continuum robot, deserialised into
+//! [`RobotSpec`] (unknown keys rejected) and validated into a
+//! [`Model`](crate::model::Model) by [`Model::from_spec`](crate::model::Model::from_spec).
+//!
+//! All quantities are SI (m, Pa, kg, N); angles are in degrees where the key
+//! says `_deg`. Arc lengths `start`/`end` of actuators are measured along the
+//! whole backbone from the base; those of sensors are measured within their
+//! link.
+//!
+//! ```toml
+//! name = "example"
+//! gravity = [9.81, 0.0, 0.0]        # m/s^2 in the global (base) frame
+//!
+//! [base]                            # optional; identity when absent
+//! position = [0.0, 0.0, 0.0]        # m
+//! rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # rows of R
+//!
+//! [discretization]                  # optional
+//! intervals = 8                     # Magnus intervals per soft link
+//! length_points = 6                 # Gauss points per actuator/sensor piece
+//!
+//! [[links]]
+//! name = "module1"
+//! type = "soft"
+//! length = 0.16
+//! strain = { bend_y = 3, bend_z = 3, elongation = 0 }  # orders; absent = inactive
+//! section = { outer_radius = 0.021, inner_radius = 0.0125, youngs_modulus = 110e3,
+//!             poisson_ratio = 0.5, density = 1070.0 }
+//! # or: stiffness = { GJ = .., EIy = .., EIz = .., EA = .., GAy = .., GAz = .. } and
+//! #     mass_per_length = ..
+//!
+//! [[links]]
+//! name = "connector"
+//! type = "rigid"
+//! length = 0.018
+//! mass = 0.0                        # kg, lumped at the link's middle
+//!
+//! [[actuators]]
+//! name = "rod1"
+//! control = "length"                # or "force" (tendon tension commanded)
+//! radius = 0.016
+//! angle_deg = 90.0                  # from local y towards local z
+//! start = 0.0
+//! end = 0.16
+//! nominal_length = 0.16             # absolute reading of the straight arm, m
+//! rod = { youngs_modulus = 10e9, radius = 0.00065 }  # adds E_r I_r to bending
+//! # helix_turns_per_m = 0.0         # optional helical routing
+//!
+//! [[sensors]]
+//! name = "S1"
+//! link = "module1"
+//! start = 0.015
+//! end = 0.0583
+//! radius = 0.021
+//! angle_deg = 90.0
+//! calibration = { a = -11.09, b = 3.6, c = -0.005 }  # strain = a x^2 + b x + c
+//!
+//! [[masses]]
+//! at = 0.338                        # arc length, m, or "tip"
+//! mass = 0.3                        # kg
+//! ```
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+
+/// A whole robot file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// Robot name.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Free-form description.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Gravitational acceleration in the global frame, m/s^2 (default zero).
+    #[serde(default)]
+    pub gravity: Option<[f64; 3]>,
+    /// Base pose.
+    #[serde(default)]
+    pub base: Option<BaseSpec>,
+    /// Discretisation settings.
+    #[serde(default)]
+    pub discretization: Option<DiscretizationSpec>,
+    /// Links from base to tip.
+    #[serde(default)]
+    pub links: Vec<LinkSpec>,
+    /// Actuators (rods or tendons).
+    #[serde(default)]
+    pub actuators: Vec<ActuatorSpec>,
+    /// Stretch sensors.
+    #[serde(default)]
+    pub sensors: Vec<SensorSpec>,
+    /// Point masses.
+    #[serde(default)]
+    pub masses: Vec<MassSpec>,
+}
+
+/// Base pose of the robot in the global frame.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaseSpec {
+    /// Origin, m.
+    #[serde(default)]
+    pub position: Option<[f64; 3]>,
+    /// Rotation matrix, given by rows.
+    #[serde(default)]
+    pub rotation: Option<[[f64; 3]; 3]>,
+}
+
+/// Discretisation of the kinematics and of the length integrals.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiscretizationSpec {
+    /// Magnus intervals per soft link (default 8).
+    #[serde(default)]
+    pub intervals: Option<usize>,
+    /// Gauss points per actuator or sensor piece within a link (default 6).
+    #[serde(default)]
+    pub length_points: Option<usize>,
+}
+
+/// One link of the chain.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSpec {
+    /// Link name (unique).
+    pub name: String,
+    /// `"soft"` or `"rigid"`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Arc length, m.
+    pub length: f64,
+    /// Soft: strain orders per component name.
+    #[serde(default)]
+    pub strain: Option<BTreeMap<String, usize>>,
+    /// Soft: cross-section geometry and material.
+    #[serde(default)]
+    pub section: Option<SectionSpec>,
+    /// Soft: explicit stiffness instead of `section`.
+    #[serde(default)]
+    pub stiffness: Option<StiffnessSpec>,
+    /// Soft with explicit stiffness: mass per unit length, kg/m.
+    #[serde(default)]
+    pub mass_per_length: Option<f64>,
+    /// Soft: Magnus intervals of this link (overrides the default).
+    #[serde(default)]
+    pub intervals: Option<usize>,
+    /// Rigid: mass, kg, lumped at the middle.
+    #[serde(default)]
+    pub mass: Option<f64>,
+}
+
+/// Hollow (or solid, `inner_radius = 0`) circular section of an isotropic material.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SectionSpec {
+    /// Outer radius, m.
+    pub outer_radius: f64,
+    /// Inner radius, m (default 0).
+    #[serde(default)]
+    pub inner_radius: Option<f64>,
+    /// Young's modulus, Pa.
+    pub youngs_modulus: f64,
+    /// Poisson ratio (default 0.5, incompressible silicone).
+    #[serde(default)]
+    pub poisson_ratio: Option<f64>,
+    /// Shear modulus, Pa (default E / (2 (1 + nu))).
+    #[serde(default)]
+    pub shear_modulus: Option<f64>,
+    /// Timoshenko shear coefficient (default: Cowper's value for the annulus).
+    #[serde(default)]
+    pub shear_coefficient: Option<f64>,
+    /// Density, kg/m^3 (default 0).
+    #[serde(default)]
+    pub density: Option<f64>,
+}
+
+/// Explicit diagonal stiffness `Sigma = diag(GJ, EIy, EIz, EA, GAy, GAz)`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct StiffnessSpec {
+    /// Torsional stiffness, N m^2.
+    pub GJ: f64,
+    /// Bending stiffness about local y, N m^2.
+    pub EIy: f64,
+    /// Bending stiffness about local z, N m^2.
+    pub EIz: f64,
+    /// Axial stiffness, N.
+    pub EA: f64,
+    /// Shear stiffness along local y, N.
+    pub GAy: f64,
+    /// Shear stiffness along local z, N.
+    pub GAz: f64,
+}
+
+/// An actuator: a push-pull rod or a tendon.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSpec {
+    /// Name (unique among actuators and sensors).
+    pub name: String,
+    /// `"length"` (length-controlled) or `"force"` (tension-controlled).
+    pub control: String,
+    /// Offset radius from the backbone, m.
+    pub radius: f64,
+    /// Offset angle from local y towards local z, degrees.
+    pub angle_deg: f64,
+    /// Start arc length along the backbone, m (default 0).
+    #[serde(default)]
+    pub start: Option<f64>,
+    /// End arc length along the backbone, m.
+    pub end: f64,
+    /// Absolute length reading of the straight arm, m (default `end - start`).
+    #[serde(default)]
+    pub nominal_length: Option<f64>,
+    /// Embedded rod stiffness added to the links it passes.
+    #[serde(default)]
+    pub rod: Option<RodSpec>,
+    /// Helical routing: turns per metre of arc length (default 0 = straight).
+    #[serde(default)]
+    pub helix_turns_per_m: Option<f64>,
+}
+
+/// Bending stiffness of an embedded rod.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RodSpec {
+    /// Young's modulus, Pa.
+    pub youngs_modulus: f64,
+    /// Rod radius, m.
+    pub radius: f64,
+}
+
+/// A stretch sensor piece.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorSpec {
+    /// Name (unique).
+    pub name: String,
+    /// Name of the soft link it lies on.
+    pub link: String,
+    /// Start arc length within the link, m.
+    pub start: f64,
+    /// End arc length within the link, m.
+    pub end: f64,
+    /// Offset radius, m.
+    pub radius: f64,
+    /// Offset angle from local y towards local z, degrees.
+    pub angle_deg: f64,
+    /// Calibration `strain = a x^2 + b x + c`, `x = (R - R0) / R0`.
+    #[serde(default)]
+    pub calibration: Option<CalibrationSpec>,
+}
+
+/// Quadratic resistance-to-strain calibration of a sensor.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationSpec {
+    /// Quadratic coefficient.
+    pub a: f64,
+    /// Linear coefficient.
+    pub b: f64,
+    /// Constant.
+    pub c: f64,
+    /// Rest resistance R0, ohm (optional).
+    #[serde(default)]
+    pub r0: Option<f64>,
+}
+
+/// A point mass on the backbone.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MassSpec {
+    /// Arc length, m, or the string "tip".
+    pub at: ArcLength,
+    /// Mass, kg.
+    pub mass: f64,
+}
+
+/// An arc length given as metres or as `"tip"`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum ArcLength {
+    /// Metres from the base.
+    Metres(f64),
+    /// A named point: only `"tip"` is known.
+    Named(String),
+}
