@@ -25,6 +25,13 @@ pub struct PointLoad {
     pub moment: Vector3<f64>,
 }
 
+impl PointLoad {
+    /// A load at backbone arc length `x` (m): force (N) and moment (N m) in the global frame.
+    pub fn at(model: &Model, x: f64, force: Vector3<f64>, moment: Vector3<f64>) -> crate::Result<Self> {
+        Ok(Self { point: model.locate(x)?, force, moment })
+    }
+}
+
 /// Frames and Magnus data of one evaluation of the chain.
 #[derive(Clone, Debug)]
 pub struct ChainBuffer<T: Real> {

@@ -6,10 +6,16 @@ pub mod error;
 pub mod kinematics;
 pub mod lengths;
 pub mod lie;
+pub mod linalg;
 pub mod model;
 pub mod quadrature;
 pub mod robot_file;
 pub mod scalar;
+pub mod solver;
+pub mod statics;
+pub mod workspace;
 
 pub use error::{ConvergenceFailure, Error, Result};
 pub use model::Model;
+pub use solver::{solve_statics, SolveOptions, SolveReport, StaticsInput};
+pub use workspace::Workspace;

@@ -1,0 +1,153 @@
+//! Statics (M5)-(M8): the equilibrium residual `K q + B(q) u - Q_e(q)` and its
+//! exact tangent `K + sum_k u_k dB_k/dq - dQ_e/dq` (analytic for the actuators,
+//! forward-mode dual numbers for the external loads).
+
+use crate::kinematics::{external_forces, forward, ChainBuffer, PointLoad};
+use crate::lengths::{add_gradient, add_hessian};
+use crate::model::Model;
+use crate::scalar::Dual;
+use nalgebra::{DMatrix, Vector3, Vector6};
+
+/// Dual directions per pass of the tangent computation.
+pub const CHUNK: usize = 6;
+
+/// Buffers of the statics evaluations (part of a [`Workspace`](crate::workspace::Workspace)).
+#[derive(Clone, Debug)]
+pub struct StaticsBuffer {
+    /// f64 chain.
+    pub chain: ChainBuffer<f64>,
+    /// Dual chain for the tangent.
+    pub chain_dual: ChainBuffer<Dual<CHUNK>>,
+    /// Dual coordinates.
+    pub q_dual: Vec<Dual<CHUNK>>,
+    /// Dual `Q_e`.
+    pub qe_dual: Vec<Dual<CHUNK>>,
+    /// `Q_e` (n).
+    pub qe: Vec<f64>,
+    /// `B u` (n).
+    pub bu: Vec<f64>,
+    /// Total external wrench at the base node (base frame, moment first).
+    pub base_wrench: Vector6<f64>,
+}
+
+impl StaticsBuffer {
+    /// Buffers for `model`.
+    pub fn new(model: &Model) -> Self {
+        let n = model.n_dof;
+        Self {
+            chain: ChainBuffer::new(model),
+            chain_dual: ChainBuffer::new(model),
+            q_dual: vec![Dual::constant(0.0); n],
+            qe_dual: vec![Dual::constant(0.0); n],
+            qe: vec![0.0; n],
+            bu: vec![0.0; n],
+            base_wrench: Vector6::zeros(),
+        }
+    }
+}
+
+/// `out = K q + B(q) u - Q_e(q)` for all actuator forces `u` (tension positive, N).
+pub fn equilibrium_residual(
+    model: &Model,
+    buf: &mut StaticsBuffer,
+    q: &[f64],
+    u: &[f64],
+    gravity: &Vector3<f64>,
+    loads: &[PointLoad],
+    out: &mut [f64],
+) {
+    forward(model, &mut buf.chain, q);
+    buf.base_wrench = external_forces(model, &buf.chain, q, gravity, loads, &mut buf.qe);
+    for v in buf.bu.iter_mut() {
+        *v = 0.0;
+    }
+    for (k, a) in model.actuators.iter().enumerate() {
+        if u[k] != 0.0 {
+            add_gradient(model, &a.path, q, u[k], &mut buf.bu);
+        }
+    }
+    let n = model.n_dof;
+    for (i, o) in out.iter_mut().enumerate().take(n) {
+        let mut kq = 0.0;
+        for (j, qj) in q.iter().enumerate() {
+            kq += model.stiffness[(i, j)] * qj;
+        }
+        *o = kq + buf.bu[i] - buf.qe[i];
+    }
+}
+
+/// Writes the tangent `K + sum_k u_k dB_k/dq - dQ_e/dq` into the top-left n x n
+/// block of `out`, and `Q_e` into `buf.qe`.
+pub fn tangent_stiffness(
+    model: &Model,
+    buf: &mut StaticsBuffer,
+    q: &[f64],
+    u: &[f64],
+    gravity: &Vector3<f64>,
+    loads: &[PointLoad],
+    out: &mut DMatrix<f64>,
+) {
+    let n = model.n_dof;
+    for j in 0..n {
+        for i in 0..n {
+            out[(i, j)] = model.stiffness[(i, j)];
+        }
+    }
+    for (k, a) in model.actuators.iter().enumerate() {
+        if u[k] != 0.0 {
+            add_hessian(model, &a.path, q, u[k], out);
+        }
+    }
+    let has_external = gravity.norm_squared() > 0.0 && !model.mass_points.is_empty() || !loads.is_empty();
+    if !has_external {
+        for v in buf.qe.iter_mut() {
+            *v = 0.0;
+        }
+        return;
+    }
+    let mut c0 = 0;
+    while c0 < n {
+        for (i, qd) in buf.q_dual.iter_mut().enumerate() {
+            *qd = Dual::constant(q[i]);
+            if i >= c0 && i < c0 + CHUNK {
+                qd.eps[i - c0] = 1.0;
+            }
+        }
+        forward(model, &mut buf.chain_dual, &buf.q_dual);
+        external_forces(model, &buf.chain_dual, &buf.q_dual, gravity, loads, &mut buf.qe_dual);
+        for i in 0..n {
+            let d = &buf.qe_dual[i];
+            buf.qe[i] = d.re;
+            for k in 0..CHUNK.min(n - c0) {
+                out[(i, c0 + k)] -= d.eps[k];
+            }
+        }
+        c0 += CHUNK;
+    }
+}
+
+/// The actuation matrix `B(q)` (n x n_actuators), column k = `dy_k/dq`.
+pub fn actuation_matrix(model: &Model, q: &[f64]) -> DMatrix<f64> {
+    let mut b = DMatrix::zeros(model.n_dof, model.actuators.len());
+    let mut col = vec![0.0; model.n_dof];
+    for (k, a) in model.actuators.iter().enumerate() {
+        col.iter_mut().for_each(|v| *v = 0.0);
+        add_gradient(model, &a.path, q, 1.0, &mut col);
+        b.column_mut(k).copy_from_slice(&col);
+    }
+    b
+}
+
+/// The sensor Jacobian `B_s(q)^T` (n_sensors x n): row s = `dy_s/dq`.
+pub fn sensor_jacobian(model: &Model, q: &[f64]) -> DMatrix<f64> {
+    let mut b = DMatrix::zeros(model.sensors.len(), model.n_dof);
+    let mut row = vec![0.0; model.n_dof];
+    for (s, sen) in model.sensors.iter().enumerate() {
+        row.iter_mut().for_each(|v| *v = 0.0);
+        add_gradient(model, &sen.path, q, 1.0, &mut row);
+        for (j, v) in row.iter().enumerate() {
+            b[(s, j)] = *v;
+        }
+    }
+    b
+}
