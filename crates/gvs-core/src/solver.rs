@@ -385,3 +385,17 @@ pub fn sensor_lengths(model: &Model, q: &[f64], out: &mut [f64]) {
 pub fn is_length_controlled(model: &Model, k: usize) -> bool {
     model.actuators[k].control == Control::Length
 }
+
+/// Evaluates the full residual at the current `ws.z` (into `ws.residual`) and,
+/// when `jacobian` is true, its exact Jacobian (into `ws.jac`), for the
+/// unscaled inputs. Returns the scaled residual norm. Used by tests,
+/// benchmarks and the estimators built on the forward problem.
+pub fn evaluate_system(model: &Model, ws: &mut Workspace, input: &StaticsInput<'_>, jacobian: bool) -> Result<f64> {
+    check_input(model, input)?;
+    scale_loads(ws, input.loads, 1.0);
+    evaluate(model, ws, input, 1.0, &SolveOptions::default());
+    if jacobian {
+        assemble_jacobian(model, ws, input, 1.0);
+    }
+    Ok(ws.residual_norm)
+}
