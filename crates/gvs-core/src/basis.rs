@@ -140,7 +140,13 @@ mod tests {
                 let mut acc = 0.0;
                 for i in 0..=n {
                     let s = i as f64 / n as f64;
-                    let w = if i == 0 || i == n { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 };
+                    let w = if i == 0 || i == n {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    };
                     let b = BasisPoint::at(s);
                     acc += w * b.p[j] * b.p[k];
                 }

@@ -210,7 +210,17 @@ pub fn jacobian_at(model: &Model, buf: &ChainBuffer<f64>, q: &[f64], p: &ChainPo
     let mut tmp = Matrix6xX::<f64>::zeros(n);
     for si in 0..p.segment {
         let seg = &model.segments[si];
-        step_jacobian(model, seg.link, &model.segment_basis[si], &buf.xi[si], &buf.omega[si], &buf.step[si], seg.h, &mut j, &mut tmp);
+        step_jacobian(
+            model,
+            seg.link,
+            &model.segment_basis[si],
+            &buf.xi[si],
+            &buf.omega[si],
+            &buf.step[si],
+            seg.h,
+            &mut j,
+            &mut tmp,
+        );
     }
     let (om, xi) = partial_step(model, p, q);
     let gp = exp(&om);
@@ -281,7 +291,8 @@ mod tests {
             let mut g = Se3::<f64>::identity();
             for i in 0..n {
                 let x0 = i as f64 * h;
-                let om = magnus(xi(x0 + super::super::model::GAUSS2[0] * h), xi(x0 + super::super::model::GAUSS2[1] * h), h);
+                let om =
+                    magnus(xi(x0 + super::super::model::GAUSS2[0] * h), xi(x0 + super::super::model::GAUSS2[1] * h), h);
                 g = g.compose(&exp(&om));
             }
             errs.push((g.matrix() - reference).abs().max());

@@ -18,6 +18,6 @@ pub mod workspace;
 
 pub use error::{ConvergenceFailure, Error, Result};
 pub use model::Model;
+pub use solution::{LoadSpec, StaticSolution};
 pub use solver::{solve_statics, SolveOptions, SolveReport, StaticsInput};
 pub use workspace::Workspace;
-pub use solution::{LoadSpec, StaticSolution};

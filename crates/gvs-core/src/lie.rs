@@ -9,6 +9,9 @@
 //! branch below `theta = 0.5`, so values and dual-number derivatives stay exact
 //! near (and at) zero rotation.
 
+// Series coefficients are written to 17 significant digits, as computed.
+#![allow(clippy::excessive_precision)]
+
 use crate::scalar::Real;
 use nalgebra::{Matrix3, Matrix4, Matrix6, Vector3, Vector6};
 

@@ -8,6 +8,9 @@ use crate::quadrature::gauss_legendre_unit;
 use crate::robot_file::{ArcLength, CalibrationSpec, RobotSpec};
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 
+/// Largest number of Magnus intervals per soft link.
+pub const MAX_INTERVALS: usize = 4096;
+
 /// Gauss points of a Magnus step, relative to its width: `1/2 -+ sqrt(3)/6`.
 pub const GAUSS2: [f64; 2] = [0.5 - 0.288_675_134_594_812_9, 0.5 + 0.288_675_134_594_812_9];
 
@@ -277,10 +280,20 @@ impl Model {
     pub fn from_toml_str(text: &str) -> Result<Self> {
         let de = toml::Deserializer::parse(text).map_err(|e| toml_error(text, "", &e))?;
         let spec: RobotSpec = serde_path_to_error::deserialize(de).map_err(|e| {
-            let key = e.path().to_string();
+            let mut key = e.path().to_string();
+            let msg = e.inner().message();
+            if let Some(field) = msg.strip_prefix("missing field `").and_then(|r| r.split('`').next()) {
+                key = if key.is_empty() || key == "." { field.to_string() } else { format!("{key}.{field}") };
+            }
             toml_error(text, &key, e.inner())
         })?;
-        Self::from_spec(&spec)
+        Self::from_spec(&spec).map_err(|e| match e {
+            Error::RobotFile { key, message, line: None } => {
+                let line = line_of_key(text, &key);
+                Error::RobotFile { key, message, line }
+            }
+            other => other,
+        })
     }
 
     /// Validates a deserialised robot description and precomputes everything
@@ -289,8 +302,11 @@ impl Model {
         let disc = spec.discretization.clone();
         let default_intervals = disc.as_ref().and_then(|d| d.intervals).unwrap_or(8);
         let length_points = disc.as_ref().and_then(|d| d.length_points).unwrap_or(6);
-        if default_intervals == 0 {
-            return Err(Error::robot("discretization.intervals", "must be >= 1, got 0"));
+        if default_intervals == 0 || default_intervals > MAX_INTERVALS {
+            return Err(Error::robot(
+                "discretization.intervals",
+                format!("must be in 1..={MAX_INTERVALS}, got {default_intervals}"),
+            ));
         }
         if length_points == 0 || length_points > 32 {
             return Err(Error::robot(
@@ -329,12 +345,21 @@ impl Model {
                     }
                 };
                 let orth = (r.transpose() * r - Matrix3::identity()).abs().max();
-                if orth > 1e-9 || r.determinant() < 0.0 {
+                let det = r.determinant();
+                if orth > 1e-5 || det < 0.0 {
                     return Err(Error::robot(
                         "base.rotation",
-                        format!("must be a rotation matrix (R^T R = I, det R = 1); |R^T R - I| = {orth:.3e}"),
+                        format!(
+                            "must be a rotation matrix (R^T R = I, det R = +1); got |R^T R - I| = {orth:.3e}, det R = {det:.6}"
+                        ),
                     ));
                 }
+                // Rounded input: use the nearest rotation (polar factor).
+                let r = if orth > 1e-12 {
+                    nalgebra::Rotation3::from_matrix_eps(&r, 1e-15, 100, nalgebra::Rotation3::identity()).into_inner()
+                } else {
+                    r
+                };
                 Se3 { r, p: Vector3::from(p) }
             }
         };
@@ -425,7 +450,14 @@ impl Model {
                             let area = std::f64::consts::PI * (ro * ro - ri * ri);
                             let inertia = std::f64::consts::PI * (ro.powi(4) - ri.powi(4)) / 4.0;
                             (
-                                [g * 2.0 * inertia, e * inertia, e * inertia, e * area, kappa * g * area, kappa * g * area],
+                                [
+                                    g * 2.0 * inertia,
+                                    e * inertia,
+                                    e * inertia,
+                                    e * area,
+                                    kappa * g * area,
+                                    kappa * g * area,
+                                ],
                                 rho * area,
                             )
                         }
@@ -450,8 +482,11 @@ impl Model {
                         ));
                     }
                     let intervals = ls.intervals.unwrap_or(default_intervals);
-                    if intervals == 0 {
-                        return Err(Error::robot(format!("{key}.intervals"), "must be >= 1, got 0"));
+                    if intervals == 0 || intervals > MAX_INTERVALS {
+                        return Err(Error::robot(
+                            format!("{key}.intervals"),
+                            format!("must be in 1..={MAX_INTERVALS}, got {intervals}"),
+                        ));
                     }
                     let soft = SoftLink { basis, dof_offset: n_dof, section_stiffness, mass_per_length, intervals };
                     n_dof += soft.basis.n_dof();
@@ -514,13 +549,15 @@ impl Model {
             if e > total_length * (1.0 + 1e-12) {
                 return Err(Error::robot(
                     format!("{key}.end"),
-                    format!("ends beyond the robot: {e} m > backbone length {total_length} m"),
+                    format!("ends beyond the robot: {e} m > backbone length {} m", fmt_len(total_length)),
                 ));
             }
             let e = e.min(total_length);
             let routing = match a.helix_turns_per_m {
                 None => Routing::Straight { radius, angle },
-                Some(t) => Routing::Helical { radius, angle, turns_per_m: finite(&format!("{key}.helix_turns_per_m"), t)? },
+                Some(t) => {
+                    Routing::Helical { radius, angle, turns_per_m: finite(&format!("{key}.helix_turns_per_m"), t)? }
+                }
             };
             let rod_bending_stiffness = match &a.rod {
                 None => 0.0,
@@ -531,6 +568,14 @@ impl Model {
                 }
             };
             let path = length_path(&links, routing, s, e, length_points);
+            if path.points.is_empty() {
+                return Err(Error::robot(
+                    format!("{key}.end"),
+                    format!(
+                        "span [{s}, {e}] m lies on rigid links only: the actuator can neither stretch nor load the arm"
+                    ),
+                ));
+            }
             let nominal_length = match a.nominal_length {
                 Some(v) => positive(&format!("{key}.nominal_length"), v)?,
                 None => e - s,
@@ -554,12 +599,16 @@ impl Model {
             if sensors.iter().any(|x| x.name == sp.name) || actuators.iter().any(|x| x.name == sp.name) {
                 return Err(Error::robot(format!("{key}.name"), format!("duplicate name {:?}", sp.name)));
             }
-            let li = links.iter().position(|l| l.name == sp.link).ok_or_else(|| {
-                Error::robot(format!("{key}.link"), format!("no link named {:?}", sp.link))
-            })?;
+            let li = links
+                .iter()
+                .position(|l| l.name == sp.link)
+                .ok_or_else(|| Error::robot(format!("{key}.link"), format!("no link named {:?}", sp.link)))?;
             let link = &links[li];
             if !matches!(link.kind, LinkKind::Soft(_)) {
-                return Err(Error::robot(format!("{key}.link"), format!("link {:?} is rigid: sensors go on soft links", sp.link)));
+                return Err(Error::robot(
+                    format!("{key}.link"),
+                    format!("link {:?} is rigid: sensors go on soft links", sp.link),
+                ));
             }
             let s = non_negative(&format!("{key}.start"), sp.start)?;
             let e = finite(&format!("{key}.end"), sp.end)?;
@@ -663,12 +712,18 @@ impl Model {
                 ArcLength::Metres(x) => *x,
                 ArcLength::Named(n) if n == "tip" => total_length,
                 ArcLength::Named(n) => {
-                    return Err(Error::robot(format!("{key}.at"), format!("expected an arc length in m or \"tip\", got {n:?}")))
+                    return Err(Error::robot(
+                        format!("{key}.at"),
+                        format!("expected an arc length in m or \"tip\", got {n:?}"),
+                    ))
                 }
             };
-            let point = model
-                .locate(x)
-                .map_err(|_| Error::robot(format!("{key}.at"), format!("{x} m lies outside the backbone [0, {total_length}] m")))?;
+            let point = model.locate(x).map_err(|_| {
+                Error::robot(
+                    format!("{key}.at"),
+                    format!("{x} m lies outside the backbone [0, {}] m", fmt_len(total_length)),
+                )
+            })?;
             masses.push(MassPoint { point, mass });
         }
         masses.sort_by_key(|m| m.point.segment);
@@ -688,11 +743,7 @@ impl Model {
 
     /// Bending stiffness added by rods to soft link `li` at arc length `x`.
     fn rod_stiffness_at(&self, x: f64) -> f64 {
-        self.actuators
-            .iter()
-            .filter(|a| a.start <= x && x <= a.end)
-            .map(|a| a.rod_bending_stiffness)
-            .sum()
+        self.actuators.iter().filter(|a| a.start <= x && x <= a.end).map(|a| a.rod_bending_stiffness).sum()
     }
 
     /// `Sigma(X)` of soft link `li` at arc length `x` (bare section + rods passing there).
@@ -748,7 +799,10 @@ impl Model {
     pub fn locate(&self, x: f64) -> Result<ChainPoint> {
         let tol = 1e-12 * self.length.max(1.0);
         if !x.is_finite() || x < -tol || x > self.length + tol {
-            return Err(Error::arg("at", format!("arc length {x} m lies outside the backbone [0, {}] m", self.length)));
+            return Err(Error::arg(
+                "at",
+                format!("arc length {x} m lies outside the backbone [0, {}] m", fmt_len(self.length)),
+            ));
         }
         let x = x.clamp(0.0, self.length);
         let mut si = self.segments.len() - 1;
@@ -831,6 +885,73 @@ fn length_path(links: &[Link], routing: Routing, s: f64, e: f64, n: usize) -> Le
         }
     }
     LengthPath { points }
+}
+
+/// The line (1-based) where key path `key` (e.g. `links[2].section.outer_radius`)
+/// is written in `text`, found by scanning array-of-table headers and keys.
+fn line_of_key(text: &str, key: &str) -> Option<usize> {
+    let mut parts = key.split('.');
+    let first = parts.next()?;
+    let rest: Vec<&str> = parts.collect();
+    let (table, index) = match first.split_once('[') {
+        Some((t, i)) => (t, i.trim_end_matches(']').split(']').next()?.parse::<usize>().ok()?),
+        None => {
+            // A top-level key or a plain table such as `base.rotation`.
+            let (head, leaf) = match rest.last() {
+                Some(l) => (Some(first), *l),
+                None => (None, first),
+            };
+            let mut in_table = head.is_none();
+            for (i, line) in text.lines().enumerate() {
+                let t = line.trim_start();
+                if t.starts_with('[') {
+                    in_table = head.is_some_and(|h| t.trim_start_matches('[').starts_with(h));
+                    continue;
+                }
+                let name = leaf.split('[').next().unwrap_or(leaf);
+                if in_table && t.starts_with(name) && t[name.len()..].trim_start().starts_with('=') {
+                    return Some(i + 1);
+                }
+                if let Some(h) = head {
+                    if t.starts_with(h) && t.contains(name) {
+                        return Some(i + 1);
+                    }
+                }
+            }
+            return None;
+        }
+    };
+    let header = format!("[[{table}]]");
+    let mut count = 0usize;
+    let mut start = None;
+    for (i, line) in text.lines().enumerate() {
+        if line.trim() == header {
+            if count == index {
+                start = Some(i);
+                break;
+            }
+            count += 1;
+        }
+    }
+    let start = start?;
+    let leaf = rest.first().map(|l| l.split('[').next().unwrap_or(l));
+    for (i, line) in text.lines().enumerate().skip(start + 1) {
+        let t = line.trim_start();
+        if t.starts_with("[[") || (t.starts_with('[') && !t.starts_with(&format!("[{table}."))) {
+            break;
+        }
+        match leaf {
+            Some(l) if t.starts_with(l) && t[l.len()..].trim_start().starts_with(['=', '.']) => return Some(i + 1),
+            Some(_) => {}
+            None => return Some(start + 1),
+        }
+    }
+    Some(start + 1)
+}
+
+/// A length for messages: rounded to 1e-9 m so sums print without float noise.
+fn fmt_len(x: f64) -> f64 {
+    (x * 1e9).round() / 1e9
 }
 
 fn toml_error(text: &str, key: &str, e: &toml::de::Error) -> Error {

@@ -136,7 +136,10 @@ impl Model {
             .enumerate()
             .map(|(i, l)| {
                 PointLoad::at(self, l.at, l.force, l.moment).map_err(|_| {
-                    Error::arg("loads", format!("load {i} at {} m lies outside the backbone [0, {}] m", l.at, self.length))
+                    Error::arg(
+                        "loads",
+                        format!("load {i} at {} m lies outside the backbone [0, {}] m", l.at, self.length),
+                    )
                 })
             })
             .collect::<Result<Vec<_>>>()?;

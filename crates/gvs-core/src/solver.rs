@@ -30,6 +30,9 @@ pub struct SolveOptions {
     pub continuation: bool,
     /// Largest number of continuation steps (default 200).
     pub max_continuation_steps: usize,
+    /// Chord steps with the previous factorised Jacobian before full Newton on
+    /// a warm start (default 8; 0 = always refresh the Jacobian).
+    pub chord_steps: usize,
 }
 
 impl Default for SolveOptions {
@@ -41,6 +44,7 @@ impl Default for SolveOptions {
             max_time_s: 2.0,
             continuation: true,
             max_continuation_steps: 200,
+            chord_steps: 8,
         }
     }
 }
@@ -115,6 +119,7 @@ pub fn solve_statics(
     let mut iterations = 0;
     if !warm {
         ws.z.iter_mut().for_each(|v| *v = 0.0);
+        ws.jacobian_factored = false;
     }
     ws.z_start.copy_from_slice(&ws.z);
     match newton(model, ws, input, 1.0, opts, &mut iterations, t0) {
@@ -131,6 +136,7 @@ pub fn solve_statics(
     }
     // Load continuation from the straight, unloaded arm (the exact solution at lambda = 0).
     ws.z.iter_mut().for_each(|v| *v = 0.0);
+    ws.jacobian_factored = false;
     let (mut lambda, mut dl) = (0.0f64, 0.25f64);
     let mut steps = 0;
     let mut last_reason = "continuation step below 1e-4";
@@ -183,11 +189,21 @@ fn failure(model: &Model, ws: &mut Workspace, reason: &str, iterations: usize, t
 /// Scaled loads for continuation parameter `lambda`.
 fn scale_loads(ws: &mut Workspace, loads: &[PointLoad], lambda: f64) {
     ws.loads.clear();
-    ws.loads.extend(loads.iter().map(|l| PointLoad { point: l.point, force: l.force * lambda, moment: l.moment * lambda }));
+    ws.loads.extend(loads.iter().map(|l| PointLoad {
+        point: l.point,
+        force: l.force * lambda,
+        moment: l.moment * lambda,
+    }));
 }
 
 /// Evaluates the residual at `ws.z` into `ws.residual`; returns (merit, converged).
-fn evaluate(model: &Model, ws: &mut Workspace, input: &StaticsInput<'_>, lambda: f64, opts: &SolveOptions) -> (f64, bool) {
+fn evaluate(
+    model: &Model,
+    ws: &mut Workspace,
+    input: &StaticsInput<'_>,
+    lambda: f64,
+    opts: &SolveOptions,
+) -> (f64, bool) {
     let n = model.n_dof;
     ws.expand_u_scaled(model, input.actuation, lambda);
     let gravity = input.gravity * lambda;
@@ -255,6 +271,34 @@ fn newton(
     let m = ws.z.len();
     let (mut merit, mut converged) = evaluate(model, ws, input, lambda, opts);
     let mut lm_mu = 0.0f64;
+    // Chord (modified Newton) steps with the factorised Jacobian of the previous
+    // solve: a warm start near it converges in a few residual evaluations. Each
+    // step must cut the merit by 4 or the chord is abandoned for full Newton.
+    if ws.jacobian_factored && opts.chord_steps > 0 && !converged {
+        let mut chord = 0;
+        while !converged && chord < opts.chord_steps {
+            *iterations += 1;
+            chord += 1;
+            for i in 0..m {
+                ws.dz[i] = -ws.residual[i];
+            }
+            ws.lu.solve_in_place(&mut ws.dz);
+            ws.z_trial.copy_from_slice(&ws.z);
+            for i in 0..m {
+                ws.z[i] += ws.dz[i];
+            }
+            let (mt, ct) = evaluate(model, ws, input, lambda, opts);
+            if !(mt.is_finite() && (ct || mt <= 0.0625 * merit)) {
+                std::mem::swap(&mut ws.z, &mut ws.z_trial);
+                let (m0, c0) = evaluate(model, ws, input, lambda, opts);
+                merit = m0;
+                converged = c0;
+                break;
+            }
+            merit = mt;
+            converged = ct;
+        }
+    }
     for _ in 0..opts.max_iterations {
         if converged {
             return Attempt::Converged;
@@ -269,7 +313,8 @@ fn newton(
         assemble_jacobian(model, ws, input, lambda);
         // Newton step, then LM if the Newton step is unusable or does not descend.
         let mut accepted = false;
-        if ws.lu.factor(&ws.jac) {
+        ws.jacobian_factored = ws.lu.factor(&ws.jac);
+        if ws.jacobian_factored {
             for i in 0..m {
                 ws.dz[i] = -ws.residual[i];
             }
@@ -292,7 +337,8 @@ fn newton(
             }
         }
         if !accepted {
-            // Levenberg-Marquardt on the row-scaled system.
+            // Levenberg-Marquardt on the row-scaled system (its factorisation replaces the Jacobian's).
+            ws.jacobian_factored = false;
             evaluate(model, ws, input, lambda, opts);
             let n = model.n_dof;
             for i in 0..m {

@@ -33,6 +33,8 @@ pub struct Workspace {
     /// Scaled residual of the last evaluation.
     pub residual_norm: f64,
     pub(crate) k_max: f64,
+    /// Whether `lu` holds the factorised Jacobian of a recent iterate (used for chord steps).
+    pub(crate) jacobian_factored: bool,
     pub(crate) length_row_scale: f64,
 }
 
@@ -65,6 +67,7 @@ impl Workspace {
             residual_norm: f64::INFINITY,
             k_max,
             length_row_scale,
+            jacobian_factored: false,
         }
     }
 

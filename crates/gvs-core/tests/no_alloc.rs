@@ -35,8 +35,14 @@ fn warm_solves_allocate_nothing() {
     let opts = SolveOptions::default();
     let mut act = model.actuation_from_rod_lengths(&[0.15, 0.163, 0.163, 0.319, 0.313, 0.319]).unwrap();
     // First call: cold, may size internal buffers.
-    solve_statics(&model, &mut ws, &StaticsInput { actuation: &act, loads: &loads, gravity: model.gravity }, false, &opts)
-        .unwrap();
+    solve_statics(
+        &model,
+        &mut ws,
+        &StaticsInput { actuation: &act, loads: &loads, gravity: model.gravity },
+        false,
+        &opts,
+    )
+    .unwrap();
     let mut counts = Vec::new();
     for step in 0..20 {
         act[0] += 2e-4;

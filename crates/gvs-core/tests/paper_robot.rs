@@ -78,7 +78,10 @@ fn a_tip_load_and_warm_start() {
     near[0] += 1e-3;
     let moved = model.solve(&near, &load, None, Some(&cold), &opts).unwrap();
     let fresh = model.solve(&near, &load, None, None, &opts).unwrap();
-    println!("3 N tip load on S7: cold {} iterations, neighbour warm {} iterations, cold {}", cold.report.iterations, moved.report.iterations, fresh.report.iterations);
+    println!(
+        "3 N tip load on S7: cold {} iterations, neighbour warm {} iterations, cold {}",
+        cold.report.iterations, moved.report.iterations, fresh.report.iterations
+    );
     assert!(moved.report.iterations < fresh.report.iterations);
     let d: f64 = moved.q.iter().zip(&fresh.q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(d < 1e-9, "warm and cold solutions differ by {d}");
@@ -91,7 +94,10 @@ fn unreachable_targets_fail_with_diagnostics() {
     let t0 = std::time::Instant::now();
     match model.solve(&act, &[], None, None, &SolveOptions::default()) {
         Err(gvs_core::Error::NotConverged(f)) => {
-            println!("50 % rod changes: {} after {} iterations, residual {:.3e}", f.reason, f.iterations, f.residual_norm);
+            println!(
+                "50 % rod changes: {} after {} iterations, residual {:.3e}",
+                f.reason, f.iterations, f.residual_norm
+            );
             assert_eq!(f.q.len(), 18);
             assert_eq!(f.u.len(), 6);
             assert!(f.iterations > 0);

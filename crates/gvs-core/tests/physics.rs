@@ -68,7 +68,13 @@ fn large_deflection_matches_the_elastica() {
         assert!((y_ref - quoted).abs() < 6e-4, "reference {y_ref} vs quoted {quoted}");
         let rel = (tip[1] / l - y_ref).abs() / y_ref;
         let relx = (tip[0] / l - x_ref).abs() / x_ref;
-        println!("{alpha:5.1}   {:.6}    {:.6}         {rel:.2e}  {:.6}    {:.6}", tip[1] / l, y_ref, tip[0] / l, x_ref);
+        println!(
+            "{alpha:5.1}   {:.6}    {:.6}         {rel:.2e}  {:.6}    {:.6}",
+            tip[1] / l,
+            y_ref,
+            tip[0] / l,
+            x_ref
+        );
         assert!(rel < 2e-3 && relx < 2e-3, "alpha {alpha}: y error {rel:.2e}, x error {relx:.2e}");
     }
 }
@@ -188,7 +194,9 @@ fn base_wrench_balances_the_external_loads() {
         let mut internal = nalgebra::Vector6::from_fn(|i, _| sig[i] * xi[i]);
         for (k, a) in model.actuators.iter().enumerate() {
             let (d, dp) = a.routing.offset(0.0);
-            let tt = nalgebra::Vector3::new(xi[3] + 1.0, xi[4], xi[5]) + nalgebra::Vector3::new(xi[0], xi[1], xi[2]).cross(&d) + dp;
+            let tt = nalgebra::Vector3::new(xi[3] + 1.0, xi[4], xi[5])
+                + nalgebra::Vector3::new(xi[0], xi[1], xi[2]).cross(&d)
+                + dp;
             let t = tt / tt.norm();
             let m = d.cross(&t);
             internal += nalgebra::Vector6::new(m[0], m[1], m[2], t[0], t[1], t[2]) * ws.u()[k];

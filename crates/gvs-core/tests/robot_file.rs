@@ -131,8 +131,10 @@ fn check_stiffness(model: &Model, sigmas: &[Option<[f64; 6]>]) {
             continue;
         };
         let sigma = sigmas[li].expect("soft link needs an expected Sigma");
-        for c in 0..6 {
-            let Some(p) = soft.basis.orders[c] else { continue };
+        for (c, order) in soft.basis.orders.iter().enumerate() {
+            let Some(p) = *order else {
+                continue;
+            };
             for deg in 0..=p {
                 let col = soft.dof_offset + soft.basis.column(c, deg).unwrap();
                 expected[(col, col)] = sigma[c] * link.length / (2 * deg + 1) as f64;
@@ -143,11 +145,7 @@ fn check_stiffness(model: &Model, sigmas: &[Option<[f64; 6]>]) {
         assert_close(k[(i, i)], expected[(i, i)], 1e-11, &format!("K[{i},{i}]"));
         for j in 0..n {
             if i != j {
-                assert!(
-                    k[(i, j)].abs() <= 1e-12 * scale,
-                    "K[{i},{j}] = {:e} should vanish",
-                    k[(i, j)]
-                );
+                assert!(k[(i, j)].abs() <= 1e-12 * scale, "K[{i},{j}] = {:e} should vanish", k[(i, j)]);
             }
         }
     }
@@ -188,8 +186,8 @@ fn two_module_structure() {
         assert_eq!(s.basis.n_dof(), 9);
         assert_eq!(s.dof_offset, offset);
         assert_eq!(s.intervals, 8);
-        for c in 0..6 {
-            assert_close(s.section_stiffness[c], bare[c], 1e-12, &format!("Sigma[{c}]"));
+        for (c, (got, want)) in s.section_stiffness.iter().zip(&bare).enumerate() {
+            assert_close(*got, *want, 1e-12, &format!("Sigma[{c}]"));
         }
         assert_close(s.mass_per_length, mpl, 1e-12, "mass per length");
     }
@@ -477,19 +475,13 @@ fn missing_required_key() {
 
     let text = edit("youngs_modulus = 120e3 }", "}");
     let (k, message, _) = robot_err(&text);
-    assert!(
-        k == "links[2].section" || k == "links[2].section.youngs_modulus",
-        "key {k:?} ({message})"
-    );
+    assert!(k == "links[2].section" || k == "links[2].section.youngs_modulus", "key {k:?} ({message})");
     assert!(message.contains("youngs_modulus"), "{message}");
 }
 
 #[test]
 fn missing_section_and_strain_of_a_soft_link() {
-    let text = edit(
-        "section = { outer_radius = 0.02, youngs_modulus = 120e3 }\n",
-        "",
-    );
+    let text = edit("section = { outer_radius = 0.02, youngs_modulus = 120e3 }\n", "");
     expect_err(&text, "links[2].section", &["section", "stiffness"]);
     let text = edit("strain = { bend_y = 1, bend_z = 1, elongation = 0 }\n", "");
     expect_err(&text, "links[2].strain", &["strain"]);
@@ -514,7 +506,10 @@ fn unknown_key_has_key_path_and_line() {
     assert_eq!(line, Some(line_of(&text, "gravty")), "{message}");
 
     // Inside an inline table.
-    let text = edit("rod = { youngs_modulus = 10e9, radius = 0.00065 }", "rod = { youngs_modulus = 10e9, radius = 0.00065, radus = 1.0 }");
+    let text = edit(
+        "rod = { youngs_modulus = 10e9, radius = 0.00065 }",
+        "rod = { youngs_modulus = 10e9, radius = 0.00065, radus = 1.0 }",
+    );
     let (k, message, line) = robot_err(&text);
     assert!(k.starts_with("actuators[0]"), "key {k:?} ({message})");
     assert!(message.contains("radus"), "{message}");
@@ -561,15 +556,27 @@ fn negative_and_zero_lengths() {
 fn negative_and_zero_radii() {
     expect_err(&edit("outer_radius = 0.021,", "outer_radius = -0.021,"), "links[0].section.outer_radius", &["-0.021"]);
     expect_err(&edit("outer_radius = 0.02,", "outer_radius = 0.0,"), "links[2].section.outer_radius", &["got 0"]);
-    expect_err(&edit("inner_radius = 0.0125,", "inner_radius = -0.0125,"), "links[0].section.inner_radius", &["-0.0125"]);
-    expect_err(&edit("inner_radius = 0.0125,", "inner_radius = 0.03,"), "links[0].section.inner_radius", &["0.03", "0.021"]);
+    expect_err(
+        &edit("inner_radius = 0.0125,", "inner_radius = -0.0125,"),
+        "links[0].section.inner_radius",
+        &["-0.0125"],
+    );
+    expect_err(
+        &edit("inner_radius = 0.0125,", "inner_radius = 0.03,"),
+        "links[0].section.inner_radius",
+        &["0.03", "0.021"],
+    );
     expect_err(&edit("radius = 0.016\n", "radius = -0.016\n"), "actuators[0].radius", &["-0.016"]);
     expect_err(&edit("radius = 0.015\n", "radius = -0.015\n"), "actuators[1].radius", &["-0.015"]);
     expect_err(&edit("radius = 0.021\n", "radius = -0.021\n"), "sensors[0].radius", &["-0.021"]);
     expect_err(&edit("radius = 0.00065 }", "radius = -0.00065 }"), "actuators[0].rod.radius", &["-0.00065"]);
     expect_err(&edit("radius = 0.00065 }", "radius = 0.0 }"), "actuators[0].rod.radius", &["got 0"]);
     expect_err(&edit("youngs_modulus = 10e9", "youngs_modulus = 0.0"), "actuators[0].rod.youngs_modulus", &["got 0"]);
-    expect_err(&edit("youngs_modulus = 120e3", "youngs_modulus = -120e3"), "links[2].section.youngs_modulus", &["-120000"]);
+    expect_err(
+        &edit("youngs_modulus = 120e3", "youngs_modulus = -120e3"),
+        "links[2].section.youngs_modulus",
+        &["-120000"],
+    );
 }
 
 #[test]
@@ -598,7 +605,11 @@ fn sensor_interval_outside_its_link() {
     let (message, _) = expect_err(&edit("end = 0.05\n", "end = 0.2\n"), "sensors[0].end", &["0.2", "outside", "m2"]);
     assert!(message.contains("0.15"), "{message}");
     expect_err(&edit("start = 0.01\n", "start = -0.01\n"), "sensors[0].start", &["-0.01"]);
-    expect_err(&edit("start = 0.01\nend = 0.05\n", "start = 0.16\nend = 0.17\n"), "sensors[0].end", &["0.17", "outside"]);
+    expect_err(
+        &edit("start = 0.01\nend = 0.05\n", "start = 0.16\nend = 0.17\n"),
+        "sensors[0].end",
+        &["0.17", "outside"],
+    );
     // Sensor arc lengths are within the link: 0.2 is inside the backbone but
     // beyond m2's 0.15 m.
     expect_err(&edit("start = 0.01\nend = 0.05\n", "start = 0.17\nend = 0.2\n"), "sensors[0].end", &["0.2"]);
@@ -626,26 +637,10 @@ fn nan_and_inf_numbers() {
     expect_err(&edit("end = 0.05\n", "end = inf\n"), "sensors[0].end", &["inf"]);
     expect_err(&edit("angle_deg = 45.0\n", "angle_deg = nan\n"), "sensors[0].angle_deg", &["nan"]);
     expect_err(&edit("a = -11.09,", "a = nan,"), "sensors[0].calibration.a", &["nan"]);
-    expect_err(
-        &edit("length = 0.018\n", "length = 0.018\nmass = inf\n"),
-        "links[1].mass",
-        &["inf"],
-    );
-    expect_err(
-        &format!("{BASE}\n[base]\nposition = [0.0, -inf, 0.0]\n"),
-        "base.position[1]",
-        &["-inf"],
-    );
-    expect_err(
-        &format!("{BASE}\n[[masses]]\nat = nan\nmass = 0.1\n"),
-        "masses[0].at",
-        &["nan"],
-    );
-    expect_err(
-        &format!("{BASE}\n[[masses]]\nat = \"tip\"\nmass = inf\n"),
-        "masses[0].mass",
-        &["inf"],
-    );
+    expect_err(&edit("length = 0.018\n", "length = 0.018\nmass = inf\n"), "links[1].mass", &["inf"]);
+    expect_err(&format!("{BASE}\n[base]\nposition = [0.0, -inf, 0.0]\n"), "base.position[1]", &["-inf"]);
+    expect_err(&format!("{BASE}\n[[masses]]\nat = nan\nmass = 0.1\n"), "masses[0].at", &["nan"]);
+    expect_err(&format!("{BASE}\n[[masses]]\nat = \"tip\"\nmass = inf\n"), "masses[0].mass", &["inf"]);
 }
 
 #[test]
@@ -714,19 +709,59 @@ fn non_rotation_base_matrix() {
 }
 
 #[test]
-#[ignore = "model.rs: a reflection (R^T R = I, det R = -1) is rejected, but the message reports only |R^T R - I| = 0.000e0 and never the offending determinant"]
+
 fn reflection_base_matrix_reports_its_determinant() {
     let text = format!("{BASE}\n[base]\nrotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]\n");
     expect_err(&text, "base.rotation", &["det", "-1"]);
 }
 
 #[test]
-#[ignore = "model.rs: base.rotation must be orthonormal to 1e-9, so a rotation written with 6 significant digits (30 deg about z) is rejected"]
+
 fn rounded_rotation_matrix_is_accepted() {
-    let text = format!(
-        "{BASE}\n[base]\nrotation = [[0.866025, -0.5, 0.0], [0.5, 0.866025, 0.0], [0.0, 0.0, 1.0]]\n"
-    );
+    let text = format!("{BASE}\n[base]\nrotation = [[0.866025, -0.5, 0.0], [0.5, 0.866025, 0.0], [0.0, 0.0, 1.0]]\n");
     if let Err(e) = Model::from_toml_str(&text) {
         panic!("a rotation to 6 digits should load: {e}");
     }
+}
+
+#[test]
+fn rod_ending_mid_link_stiffness() {
+    // A rod over the first half of a 0.16 m link with linear bending:
+    // K = L (Sigma_bare diag(1, 1/3) + E_r I_r [[1/2, -1/4], [-1/4, 1/6]])
+    // per bending component (integrals of P_i P_j over s in [0, 1/2]).
+    let text = "[[links]]\nname = \"m\"\ntype = \"soft\"\nlength = 0.16\n\
+                strain = { bend_y = 1 }\n\
+                stiffness = { GJ = 1.0, EIy = 0.02, EIz = 0.03, EA = 100.0, GAy = 20.0, GAz = 20.0 }\n\n\
+                [[actuators]]\nname = \"r\"\ncontrol = \"length\"\nradius = 0.01\nangle_deg = 0.0\n\
+                end = 0.08\nrod = { youngs_modulus = 10e9, radius = 0.00065 }\n";
+    let m = Model::from_toml_str(text).expect("valid");
+    let (l, bare, r) = (0.16, 0.02, rod_bending());
+    let expected = [[l * (bare + r / 2.0), -l * r / 4.0], [-l * r / 4.0, l * (bare / 3.0 + r / 6.0)]];
+    for (i, row) in expected.iter().enumerate() {
+        for (j, want) in row.iter().enumerate() {
+            assert_close(m.stiffness[(i, j)], *want, 1e-12, &format!("K[{i},{j}]"));
+        }
+    }
+    assert!(m.stiffness.clone().cholesky().is_some());
+}
+
+#[test]
+fn missing_required_key_full_path() {
+    let text = edit("length = 0.15\n", "");
+    expect_err(&text, "links[2].length", &["missing"]);
+}
+
+#[test]
+
+fn actuator_on_rigid_link_only() {
+    let text = edit("start = 0.0\nend = 0.328\n", "start = 0.162\nend = 0.175\n");
+    expect_err(&text, "actuators[1].end", &["rigid"]);
+}
+
+#[test]
+
+fn semantic_errors_carry_a_line() {
+    let text = edit("length = 0.15\n", "length = -0.15\n");
+    let (_, _, line) = robot_err(&text);
+    assert_eq!(line, Some(line_of(&text, "length = -0.15")));
 }

@@ -25,7 +25,12 @@ stiffness = {{ GJ = {gj}, EIy = {ei}, EIz = {ei}, EA = {ea}, GAy = {ga}, GAz = {
 }
 
 /// Solves and returns (workspace, tip position).
-pub fn solve_tip(model: &Model, actuation: &[f64], loads: &[PointLoad], gravity: Vector3<f64>) -> (Workspace, Vector3<f64>) {
+pub fn solve_tip(
+    model: &Model,
+    actuation: &[f64],
+    loads: &[PointLoad],
+    gravity: Vector3<f64>,
+) -> (Workspace, Vector3<f64>) {
     let mut ws = Workspace::new(model);
     let input = StaticsInput { actuation, loads, gravity };
     solve_statics(model, &mut ws, &input, false, &SolveOptions::default()).expect("converges");
