@@ -241,3 +241,27 @@ section = {{ outer_radius = 0.02, inner_radius = 0.01, youngs_modulus = 1e6, den
     assert!(errs.windows(2).all(|w| w[1] < w[0]), "{errs:?}");
     assert!(errs[4] < 1e-6, "{errs:?}");
 }
+
+#[test]
+fn load_continuation_reaches_the_direct_solution() {
+    // With a 3-iteration budget per attempt the direct Newton solve of a large
+    // elastica load (alpha = 10) fails; continuation from the unloaded arm must
+    // reach the unrestricted solution.
+    let model = cantilever(1.0, 1.0, 1.0, 1.0, "bend_z = 9", 16);
+    let load = [PointLoad::at(&model, 1.0, Vector3::new(0.0, 10.0, 0.0), Vector3::zeros()).unwrap()];
+    let input = gvs_core::StaticsInput { actuation: &[], loads: &load, gravity: Vector3::zeros() };
+    let mut ws = gvs_core::Workspace::new(&model);
+    let direct = gvs_core::solve_statics(&model, &mut ws, &input, false, &gvs_core::SolveOptions::default()).unwrap();
+    let reference = ws.q().to_vec();
+    let tight = gvs_core::SolveOptions { max_iterations: 3, continuation: false, ..Default::default() };
+    assert!(gvs_core::solve_statics(&model, &mut ws, &input, false, &tight).is_err());
+    let stepped = gvs_core::SolveOptions { max_iterations: 3, ..Default::default() };
+    let report = gvs_core::solve_statics(&model, &mut ws, &input, false, &stepped).unwrap();
+    println!(
+        "direct: {} iterations; continuation: {} steps, {} iterations",
+        direct.iterations, report.continuation_steps, report.iterations
+    );
+    assert!(report.continuation_steps >= 2);
+    let d = ws.q().iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(d < 1e-8, "continuation and direct solutions differ by {d}");
+}
