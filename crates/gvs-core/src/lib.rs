@@ -3,6 +3,7 @@
 
 pub mod basis;
 pub mod error;
+pub mod estimation;
 pub mod kinematics;
 pub mod lengths;
 pub mod lie;
@@ -11,6 +12,7 @@ pub mod model;
 pub mod quadrature;
 pub mod robot_file;
 pub mod scalar;
+pub mod sensitivity;
 pub mod solution;
 pub mod solver;
 pub mod statics;
