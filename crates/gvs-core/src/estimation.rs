@@ -70,7 +70,8 @@ pub struct EstimatorSettings {
     pub sensor_mask: Option<Vec<bool>>,
     /// Outer iterations (default 40).
     pub max_iterations: usize,
-    /// Convergence: relative parameter step below this (default 1e-9).
+    /// Convergence: parameter step below this times `1 + |p|` (default 1e-8), or a
+    /// relative cost decrease below 1e-12.
     pub step_tolerance: f64,
     /// Settings of the inner forward solves.
     pub forward: SolveOptions,
@@ -86,7 +87,7 @@ impl Default for EstimatorSettings {
             force_model: ForceModel::Free,
             sensor_mask: None,
             max_iterations: 40,
-            step_tolerance: 1e-9,
+            step_tolerance: 1e-8,
             forward: SolveOptions::default(),
         }
     }
@@ -138,6 +139,9 @@ pub struct Estimator {
     chain: ChainBuffer<f64>,
     /// Orthogonal model: per point the basis (global) of the force plane.
     bases: Vec<[Vector3<f64>; 2]>,
+    /// Reduced Jacobian of the last estimate and the parameters it belongs to:
+    /// a warm start from that estimate reuses it for its first step.
+    last_g: Option<(Vec<f64>, DMatrix<f64>)>,
 }
 
 impl Estimator {
@@ -192,7 +196,7 @@ impl Estimator {
         let ws = Workspace::new(&em);
         let chain = ChainBuffer::new(&em);
         let bases = vec![[Vector3::y(), Vector3::z()]; points.len()];
-        Ok(Self { model: em, settings, points, mask, ws, chain, bases })
+        Ok(Self { model: em, settings, points, mask, ws, chain, bases, last_g: None })
     }
 
     /// The settings in use.
@@ -430,7 +434,14 @@ impl Estimator {
         let mut mu = 1e-9;
         let mut converged = false;
         let mut iterations = 0;
-        let mut g = self.reduced_jacobian(&p, &loads, &act)?;
+        let reuse = match (&self.last_g, start) {
+            (Some((pl, g)), Some(s)) if warm && *pl == s.parameters && g.ncols() == np => Some(g.clone()),
+            _ => None,
+        };
+        let mut g = match reuse {
+            Some(g) => g,
+            None => self.reduced_jacobian(&p, &loads, &act)?,
+        };
         let ws_backup_len = self.ws.z.len();
         let mut z_backup = vec![0.0; ws_backup_len];
         while iterations < self.settings.max_iterations {
@@ -461,7 +472,7 @@ impl Estimator {
                             let pn = p.iter().map(|v| v * v).sum::<f64>().sqrt();
                             let step = dp.norm();
                             converged = step <= self.settings.step_tolerance * (1.0 + pn)
-                                || (cost - ct) <= 1e-15 * (1.0 + cost);
+                                || (cost - ct) <= 1e-12 * cost;
                             p = p_trial;
                             r = rt;
                             cost = ct;
@@ -498,12 +509,16 @@ impl Estimator {
                 report = self.forward_solve(&p, actuator_lengths, true, &mut loads, &mut act)?;
                 cost = self.residuals(&p, sensor_lengths, &mut r);
             }
-            g = self.reduced_jacobian(&p, &loads, &act)?;
             if converged {
+                // The last step was below tolerance: G of the point before it is G here
+                // to first order in that step, so it serves for the covariance.
                 break;
             }
+            g = self.reduced_jacobian(&p, &loads, &act)?;
         }
-        self.pack(&p, &g, sensor_lengths, cost, converged, iterations, report)
+        let est = self.pack(&p, &g, sensor_lengths, cost, converged, iterations, report)?;
+        self.last_g = Some((p, g));
+        Ok(est)
     }
 
     #[allow(clippy::too_many_arguments)]

@@ -175,12 +175,13 @@ pub fn external_forces<T: Real>(
             add_s_transpose(&s.basis, &model.segment_basis[si], &buf.xi[si], seg.h, &y, &mut out[s.dof_offset..]);
         }
         let mut w = v;
-        let node = &buf.nodes[si];
-        let add_point = |p: &ChainPoint, force: Vector3<T>, moment: Vector3<T>, w: &mut Vector6<T>, out: &mut [T]| {
+        let node_rt = buf.nodes[si].r.transpose();
+        // Forces in the node frame; each point rotates them once more (mat-vec, not mat-mat).
+        let add_point = |p: &ChainPoint, force_n: Vector3<T>, moment_n: Vector3<T>, w: &mut Vector6<T>, out: &mut [T]| {
             let (om, xi) = partial_step(model, p, q);
             let gp = exp(&om);
-            let rt = (node.r * gp.r).transpose();
-            let wp = join(&(rt * moment), &(rt * force));
+            let gt = gp.r.transpose();
+            let wp = join(&(gt * moment_n), &(gt * force_n));
             let wt = gp.coad_inv_t_apply(&wp);
             if let Some(s) = soft {
                 let y = tangent_t_apply(&om, &wt);
@@ -190,12 +191,13 @@ pub fn external_forces<T: Real>(
         };
         if gravity.norm_squared() > 0.0 {
             let (a, b) = model.mass_ranges[si];
+            let ag_n = node_rt * ag;
             for mp in &model.mass_points[a..b] {
-                add_point(&mp.point, ag * T::c(mp.mass), Vector3::zeros(), &mut w, out);
+                add_point(&mp.point, ag_n * T::c(mp.mass), Vector3::zeros(), &mut w, out);
             }
         }
         for l in loads.iter().filter(|l| l.point.segment == si) {
-            add_point(&l.point, l.force.map(T::c), l.moment.map(T::c), &mut w, out);
+            add_point(&l.point, node_rt * l.force.map(T::c), node_rt * l.moment.map(T::c), &mut w, out);
         }
         w_next = w;
     }

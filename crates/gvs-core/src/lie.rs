@@ -315,12 +315,18 @@ pub fn exp<T: Real>(omega: &Vector6<T>) -> Se3<T> {
     let v = lin(omega);
     let t2 = w.dot(&w);
     let (a, b, c) = exp_coefficients(t2);
-    let wx = skew(&w);
-    let wx2 = wx * wx;
-    let i = Matrix3::<T>::identity();
-    let r = i + wx * a + wx2 * b;
-    let vmat = i + wx * b + wx2 * c;
-    Se3 { r, p: vmat * v }
+    // skew(w)^2 = w w^T - |w|^2 I; V v = v + b (w x v) + c w x (w x v).
+    let z = T::zero();
+    let mut r = Matrix3::new(z, -w[2] * a, w[1] * a, w[2] * a, z, -w[0] * a, -w[1] * a, w[0] * a, z);
+    for i in 0..3 {
+        for j in 0..3 {
+            r[(i, j)] += w[i] * w[j] * b;
+        }
+        r[(i, i)] += T::one() - t2 * b;
+    }
+    let wv = w.cross(&v);
+    let p = v + wv * b + w.cross(&wv) * c;
+    Se3 { r, p }
 }
 
 /// `log(g)`: the twist `Omega` with `exp(hat(Omega)) = g`, rotation angle in [0, pi).

@@ -301,7 +301,7 @@ impl Model {
     pub fn from_spec(spec: &RobotSpec) -> Result<Self> {
         let disc = spec.discretization.clone();
         let default_intervals = disc.as_ref().and_then(|d| d.intervals).unwrap_or(8);
-        let length_points = disc.as_ref().and_then(|d| d.length_points).unwrap_or(6);
+        let length_points = disc.as_ref().and_then(|d| d.length_points).unwrap_or(3);
         if default_intervals == 0 || default_intervals > MAX_INTERVALS {
             return Err(Error::robot(
                 "discretization.intervals",

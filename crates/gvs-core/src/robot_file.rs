@@ -17,7 +17,7 @@
 //!
 //! [discretization]                  # optional
 //! intervals = 8                     # Magnus intervals per soft link
-//! length_points = 6                 # Gauss points per actuator/sensor piece
+//! length_points = 3                 # Gauss points per actuator/sensor piece
 //!
 //! [[links]]
 //! name = "module1"
@@ -115,7 +115,7 @@ pub struct DiscretizationSpec {
     /// Magnus intervals per soft link (default 8).
     #[serde(default)]
     pub intervals: Option<usize>,
-    /// Gauss points per actuator or sensor piece within a link (default 6).
+    /// Gauss points per actuator or sensor piece within a link (default 3).
     #[serde(default)]
     pub length_points: Option<usize>,
 }
