@@ -31,7 +31,9 @@ fn bench(c: &mut Criterion) {
     c.bench_function("residual_and_jacobian", |b| {
         b.iter(|| evaluate_system(&model, &mut ws, black_box(&input), true).unwrap())
     });
-    c.bench_function("residual_only", |b| b.iter(|| evaluate_system(&model, &mut ws, black_box(&input), false).unwrap()));
+    c.bench_function("residual_only", |b| {
+        b.iter(|| evaluate_system(&model, &mut ws, black_box(&input), false).unwrap())
+    });
     c.bench_function("cold_solve_3N_tip", |b| {
         b.iter(|| solve_statics(&model, &mut ws, black_box(&input), false, &opts).unwrap())
     });

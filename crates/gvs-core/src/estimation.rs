@@ -471,8 +471,8 @@ impl Estimator {
                         if ct.is_finite() && ct <= cost {
                             let pn = p.iter().map(|v| v * v).sum::<f64>().sqrt();
                             let step = dp.norm();
-                            converged = step <= self.settings.step_tolerance * (1.0 + pn)
-                                || (cost - ct) <= 1e-12 * cost;
+                            converged =
+                                step <= self.settings.step_tolerance * (1.0 + pn) || (cost - ct) <= 1e-12 * cost;
                             p = p_trial;
                             r = rt;
                             cost = ct;

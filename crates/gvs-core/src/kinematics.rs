@@ -177,18 +177,19 @@ pub fn external_forces<T: Real>(
         let mut w = v;
         let node_rt = buf.nodes[si].r.transpose();
         // Forces in the node frame; each point rotates them once more (mat-vec, not mat-mat).
-        let add_point = |p: &ChainPoint, force_n: Vector3<T>, moment_n: Vector3<T>, w: &mut Vector6<T>, out: &mut [T]| {
-            let (om, xi) = partial_step(model, p, q);
-            let gp = exp(&om);
-            let gt = gp.r.transpose();
-            let wp = join(&(gt * moment_n), &(gt * force_n));
-            let wt = gp.coad_inv_t_apply(&wp);
-            if let Some(s) = soft {
-                let y = tangent_t_apply(&om, &wt);
-                add_s_transpose(&s.basis, &p.b, &xi, p.a, &y, &mut out[s.dof_offset..]);
-            }
-            *w += wt;
-        };
+        let add_point =
+            |p: &ChainPoint, force_n: Vector3<T>, moment_n: Vector3<T>, w: &mut Vector6<T>, out: &mut [T]| {
+                let (om, xi) = partial_step(model, p, q);
+                let gp = exp(&om);
+                let gt = gp.r.transpose();
+                let wp = join(&(gt * moment_n), &(gt * force_n));
+                let wt = gp.coad_inv_t_apply(&wp);
+                if let Some(s) = soft {
+                    let y = tangent_t_apply(&om, &wt);
+                    add_s_transpose(&s.basis, &p.b, &xi, p.a, &y, &mut out[s.dof_offset..]);
+                }
+                *w += wt;
+            };
         if gravity.norm_squared() > 0.0 {
             let (a, b) = model.mass_ranges[si];
             let ag_n = node_rt * ag;

@@ -7,15 +7,39 @@
 //! derivative is `H = C (I - t t^T) C^T / |t~|`.
 
 use crate::lie::{ang, lin, skew};
-use crate::model::{LengthPath, Model};
+use crate::model::{LengthPath, LengthPoint, Model};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector6};
+
+/// Strains at every [`Model::length_slots`] entry for coordinates `q` (into `out`).
+pub fn slot_strains(model: &Model, q: &[f64], out: &mut [Vector6<f64>]) {
+    for (o, s) in out.iter_mut().zip(&model.length_slots) {
+        let soft = model.soft(s.link).expect("length slots lie on soft links");
+        *o = soft.basis.strain(&s.basis, &q[soft.dof_offset..]);
+    }
+}
+
+/// Strain at a length point: from the slot cache when given, else from `q`.
+#[inline]
+fn strain_at(model: &Model, p: &LengthPoint, q: &[f64], cache: Option<&[Vector6<f64>]>) -> Vector6<f64> {
+    match cache {
+        Some(c) => c[p.slot],
+        None => {
+            let s = model.soft(p.link).expect("length points lie on soft links");
+            s.basis.strain(&p.basis, &q[s.dof_offset..])
+        }
+    }
+}
 
 /// Length change of a path, m: `sum w (|t~(q)| - |t~(xi*)|)`.
 pub fn length_change(model: &Model, path: &LengthPath, q: &[f64]) -> f64 {
+    length_change_with(model, path, q, None)
+}
+
+/// [`length_change`] with strains from [`slot_strains`] (`cache`) when given.
+pub fn length_change_with(model: &Model, path: &LengthPath, q: &[f64], cache: Option<&[Vector6<f64>]>) -> f64 {
     let mut y = 0.0;
     for p in &path.points {
-        let s = model.soft(p.link).expect("length points lie on soft links");
-        let xi = s.basis.strain(&p.basis, &q[s.dof_offset..]);
+        let xi = strain_at(model, p, q, cache);
         let t = lin(&xi) + ang(&xi).cross(&p.d) + p.d_prime;
         y += p.weight * (t.norm() - p.reference_norm);
     }
@@ -24,9 +48,21 @@ pub fn length_change(model: &Model, path: &LengthPath, q: &[f64]) -> f64 {
 
 /// `out += scale * B_k(q)`, the gradient of the path's length change (M7).
 pub fn add_gradient(model: &Model, path: &LengthPath, q: &[f64], scale: f64, out: &mut [f64]) {
+    add_gradient_with(model, path, q, None, scale, out)
+}
+
+/// [`add_gradient`] with strains from [`slot_strains`] (`cache`) when given.
+pub fn add_gradient_with(
+    model: &Model,
+    path: &LengthPath,
+    q: &[f64],
+    cache: Option<&[Vector6<f64>]>,
+    scale: f64,
+    out: &mut [f64],
+) {
     for p in &path.points {
         let s = model.soft(p.link).expect("length points lie on soft links");
-        let xi = s.basis.strain(&p.basis, &q[s.dof_offset..]);
+        let xi = strain_at(model, p, q, cache);
         let tt = lin(&xi) + ang(&xi).cross(&p.d) + p.d_prime;
         let t = tt / tt.norm();
         let psi = Vector6::new(0.0, 0.0, 0.0, t[0], t[1], t[2]);
@@ -39,9 +75,21 @@ pub fn add_gradient(model: &Model, path: &LengthPath, q: &[f64], scale: f64, out
 /// `out += scale * dB_k/dq` (n x n, symmetric): the geometric stiffness of a
 /// unit tension along the path.
 pub fn add_hessian(model: &Model, path: &LengthPath, q: &[f64], scale: f64, out: &mut DMatrix<f64>) {
+    add_hessian_with(model, path, q, None, scale, out)
+}
+
+/// [`add_hessian`] with strains from [`slot_strains`] (`cache`) when given.
+pub fn add_hessian_with(
+    model: &Model,
+    path: &LengthPath,
+    q: &[f64],
+    cache: Option<&[Vector6<f64>]>,
+    scale: f64,
+    out: &mut DMatrix<f64>,
+) {
     for p in &path.points {
         let s = model.soft(p.link).expect("length points lie on soft links");
-        let xi = s.basis.strain(&p.basis, &q[s.dof_offset..]);
+        let xi = strain_at(model, p, q, cache);
         let tt = lin(&xi) + ang(&xi).cross(&p.d) + p.d_prime;
         let norm = tt.norm();
         let t = tt / norm;

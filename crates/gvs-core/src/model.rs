@@ -115,6 +115,20 @@ pub struct LengthPoint {
     pub d_prime: Vector3<f64>,
     /// `|t~(xi*)|` at the point.
     pub reference_norm: f64,
+    /// Index into [`Model::length_slots`]: points of different paths at the same
+    /// arc length share one strain evaluation.
+    pub slot: usize,
+}
+
+/// A distinct quadrature location of the length integrals: (soft link, arc length, basis values).
+#[derive(Clone, Copy, Debug)]
+pub struct LengthSlot {
+    /// Soft link index.
+    pub link: usize,
+    /// Arc length along the backbone, m.
+    pub x: f64,
+    /// Basis values there.
+    pub basis: BasisPoint,
 }
 
 /// The quadrature of one actuator's or sensor's length integral.
@@ -239,6 +253,8 @@ pub struct Model {
     pub mass_points: Vec<MassPoint>,
     /// For each segment, the range of `mass_points` on it.
     pub mass_ranges: Vec<(usize, usize)>,
+    /// Distinct quadrature locations of all actuator and sensor paths.
+    pub length_slots: Vec<LengthSlot>,
 }
 
 fn finite(key: &str, v: f64) -> Result<f64> {
@@ -523,6 +539,7 @@ impl Model {
         }
 
         // Actuators.
+        let mut length_slots = Vec::new();
         let mut actuators: Vec<Actuator> = Vec::with_capacity(spec.actuators.len());
         for (i, a) in spec.actuators.iter().enumerate() {
             let key = format!("actuators[{i}]");
@@ -567,7 +584,7 @@ impl Model {
                     er * std::f64::consts::PI * rr.powi(4) / 4.0
                 }
             };
-            let path = length_path(&links, routing, s, e, length_points);
+            let path = length_path(&links, routing, s, e, length_points, &mut length_slots);
             if path.points.is_empty() {
                 return Err(Error::robot(
                     format!("{key}.end"),
@@ -633,7 +650,7 @@ impl Model {
                 }
             }
             let (gs, ge) = (link.start + s, link.start + e.min(link.length));
-            let path = length_path(&links, routing, gs, ge, length_points);
+            let path = length_path(&links, routing, gs, ge, length_points, &mut length_slots);
             let rest_length: f64 = path.points.iter().map(|p| p.weight * p.reference_norm).sum();
             sensors.push(Sensor {
                 name: sp.name.clone(),
@@ -682,6 +699,7 @@ impl Model {
             segment_basis,
             mass_points: Vec::new(),
             mass_ranges: Vec::new(),
+            length_slots,
         };
         model.stiffness = model.assemble_stiffness();
 
@@ -857,7 +875,7 @@ impl Model {
 /// Quadrature of a length integral over backbone arc `[s, e]`: on every soft
 /// link it crosses, `n` Gauss points on each of that link's Magnus intervals
 /// within the span.
-fn length_path(links: &[Link], routing: Routing, s: f64, e: f64, n: usize) -> LengthPath {
+fn length_path(links: &[Link], routing: Routing, s: f64, e: f64, n: usize, slots: &mut Vec<LengthSlot>) -> LengthPath {
     let (nodes, weights) = gauss_legendre_unit(n);
     let mut points = Vec::new();
     for (li, link) in links.iter().enumerate() {
@@ -873,14 +891,15 @@ fn length_path(links: &[Link], routing: Routing, s: f64, e: f64, n: usize) -> Le
                 let x = a + t * (b - a);
                 let (d, d_prime) = routing.offset(x);
                 let reference_norm = (Vector3::x() + d_prime).norm();
-                points.push(LengthPoint {
-                    link: li,
-                    basis: BasisPoint::at((x - link.start) / link.length),
-                    weight: w * (b - a),
-                    d,
-                    d_prime,
-                    reference_norm,
-                });
+                let basis = BasisPoint::at((x - link.start) / link.length);
+                let slot = match slots.iter().position(|s| s.link == li && (s.x - x).abs() <= 1e-14) {
+                    Some(i) => i,
+                    None => {
+                        slots.push(LengthSlot { link: li, x, basis });
+                        slots.len() - 1
+                    }
+                };
+                points.push(LengthPoint { link: li, slot, basis, weight: w * (b - a), d, d_prime, reference_norm });
             }
         }
     }

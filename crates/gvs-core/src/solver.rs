@@ -7,7 +7,7 @@
 
 use crate::error::{ConvergenceFailure, Error, Result};
 use crate::kinematics::PointLoad;
-use crate::lengths::{add_gradient, length_change};
+use crate::lengths::{add_gradient_with, length_change, length_change_with};
 use crate::model::{Control, Model};
 use crate::statics::{equilibrium_residual, tangent_stiffness};
 use crate::workspace::Workspace;
@@ -219,7 +219,8 @@ fn evaluate(
     }
     let mut len_max = 0.0f64;
     for (l, &k) in ws.length_idx.iter().enumerate() {
-        let r = length_change(model, &model.actuators[k].path, &z[..n]) - input.actuation[k] * lambda;
+        let r = length_change_with(model, &model.actuators[k].path, &z[..n], Some(&buf.slot_strains))
+            - input.actuation[k] * lambda;
         res[n + l] = r;
         len_max = len_max.max(r.abs());
     }
@@ -250,7 +251,14 @@ fn assemble_jacobian(model: &Model, ws: &mut Workspace, input: &StaticsInput<'_>
     tangent_stiffness(model, &mut ws.statics, &ws.z[..n], &ws.u, &gravity, &ws.loads, &mut ws.jac);
     for (l, &k) in ws.length_idx.iter().enumerate() {
         ws.col.iter_mut().for_each(|v| *v = 0.0);
-        add_gradient(model, &model.actuators[k].path, &ws.z[..n], 1.0, &mut ws.col);
+        add_gradient_with(
+            model,
+            &model.actuators[k].path,
+            &ws.z[..n],
+            Some(&ws.statics.slot_strains),
+            1.0,
+            &mut ws.col,
+        );
         for i in 0..n {
             ws.jac[(i, n + l)] = ws.col[i];
             ws.jac[(n + l, i)] = ws.col[i];

@@ -3,7 +3,7 @@
 //! forward-mode dual numbers for the external loads).
 
 use crate::kinematics::{external_forces, forward, ChainBuffer, PointLoad};
-use crate::lengths::{add_gradient, add_hessian};
+use crate::lengths::{add_gradient, add_gradient_with, add_hessian_with, slot_strains};
 use crate::model::Model;
 use crate::scalar::Dual;
 use nalgebra::{DMatrix, Vector3, Vector6};
@@ -28,6 +28,8 @@ pub struct StaticsBuffer {
     pub bu: Vec<f64>,
     /// Total external wrench at the base node (base frame, moment first).
     pub base_wrench: Vector6<f64>,
+    /// Strains at the length-quadrature slots of the last evaluation.
+    pub slot_strains: Vec<Vector6<f64>>,
 }
 
 impl StaticsBuffer {
@@ -42,6 +44,7 @@ impl StaticsBuffer {
             qe: vec![0.0; n],
             bu: vec![0.0; n],
             base_wrench: Vector6::zeros(),
+            slot_strains: vec![Vector6::zeros(); model.length_slots.len()],
         }
     }
 }
@@ -61,9 +64,10 @@ pub fn equilibrium_residual(
     for v in buf.bu.iter_mut() {
         *v = 0.0;
     }
+    slot_strains(model, q, &mut buf.slot_strains);
     for (k, a) in model.actuators.iter().enumerate() {
         if u[k] != 0.0 {
-            add_gradient(model, &a.path, q, u[k], &mut buf.bu);
+            add_gradient_with(model, &a.path, q, Some(&buf.slot_strains), u[k], &mut buf.bu);
         }
     }
     let n = model.n_dof;
@@ -93,9 +97,10 @@ pub fn tangent_stiffness(
             out[(i, j)] = model.stiffness[(i, j)];
         }
     }
+    slot_strains(model, q, &mut buf.slot_strains);
     for (k, a) in model.actuators.iter().enumerate() {
         if u[k] != 0.0 {
-            add_hessian(model, &a.path, q, u[k], out);
+            add_hessian_with(model, &a.path, q, Some(&buf.slot_strains), u[k], out);
         }
     }
     let has_external = gravity.norm_squared() > 0.0 && !model.mass_points.is_empty() || !loads.is_empty();

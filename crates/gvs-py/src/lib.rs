@@ -1,1 +1,530 @@
+//! `rdsr._core`: the Python extension module over `gvs-core`.
+//!
+//! This crate only converts and maps errors; every computation lives in
+//! `gvs-core`. Conventions at the boundary:
+//!
+//! - every array argument is checked for shape and finiteness here, with a
+//!   `ValueError` that names the argument and the expected shape;
+//! - `gvs_core::Error` is mapped once ([`map_error`]): `RobotFile` ->
+//!   `RobotFileError` (a `ValueError`), `InvalidArgument` -> `ValueError`,
+//!   `NotConverged` -> `ConvergenceError` (a `RuntimeError`) with diagnostics;
+//! - no panic reaches Python: every entry point runs inside [`guard`], which
+//!   turns a panic into `RuntimeError("internal error in gvs-core: ...")`;
+//! - solves release the GIL (`Python::detach`).
+//!
+//! Units are SI (m, N, N m, m/s^2, s) throughout; frames are global unless a
+//! name or doc says otherwise.
 
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex, TryLockError};
+
+use gvs_core::model::Control;
+use gvs_core::{Error as CoreError, LoadSpec, SolveOptions, Workspace};
+use nalgebra::Vector3;
+use numpy::ndarray::{Array2, Array3};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLikeDyn, PyUntypedArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+create_exception!(
+    rdsr._core,
+    RobotFileError,
+    PyValueError,
+    "The robot file is invalid. Attributes: key (key path, e.g. 'links[0].length'), line (int or None)."
+);
+create_exception!(
+    rdsr._core,
+    ConvergenceError,
+    PyRuntimeError,
+    "The solver did not converge. Attributes: reason (str), iterations (int), residual_norm (float), \
+     q (numpy (n,), last iterate), u (numpy (n_actuators,), N, last iterate), elapsed_s (float)."
+);
+
+// ------------------------------------------------------------------ guards ----
+
+/// Runs `f`, turning a panic into a Python `RuntimeError`.
+fn guard<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(payload) => {
+            let what = if let Some(s) = payload.downcast_ref::<&str>() {
+                (*s).to_string()
+            } else if let Some(s) = payload.downcast_ref::<String>() {
+                s.clone()
+            } else {
+                "unknown panic payload".to_string()
+            };
+            Err(PyRuntimeError::new_err(format!("internal error in gvs-core: {what}")))
+        }
+    }
+}
+
+/// Maps a `gvs_core::Error` to its Python exception (the one place this is done).
+fn map_error(py: Python<'_>, e: CoreError) -> PyErr {
+    let message = e.to_string();
+    match e {
+        CoreError::RobotFile { key, line, .. } => {
+            let err = RobotFileError::new_err(message);
+            let v = err.value(py);
+            let _ = v.setattr("key", key);
+            let _ = v.setattr("line", line);
+            err
+        }
+        CoreError::InvalidArgument { .. } => PyValueError::new_err(message),
+        CoreError::NotConverged(f) => {
+            let err = ConvergenceError::new_err(message);
+            let v = err.value(py);
+            let _ = v.setattr("reason", f.reason.clone());
+            let _ = v.setattr("iterations", f.iterations);
+            let _ = v.setattr("residual_norm", f.residual_norm);
+            let _ = v.setattr("elapsed_s", f.elapsed_s);
+            let _ = v.setattr("q", PyArray1::from_vec(py, f.q));
+            let _ = v.setattr("u", PyArray1::from_vec(py, f.u));
+            err
+        }
+        // `Error` is non-exhaustive: a future variant is still a Python error.
+        _ => PyRuntimeError::new_err(message),
+    }
+}
+
+// ------------------------------------------------------------- conversions ----
+
+fn shape_str(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!("({})", shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}
+
+/// Extracts a float vector of exactly `expected` entries (`None`: any length),
+/// finite, from anything numpy can turn into a 1-D float array.
+fn vector(name: &str, obj: &Bound<'_, PyAny>, expected: Option<usize>) -> PyResult<Vec<f64>> {
+    let want = match expected {
+        Some(n) => format!("({n},)"),
+        None => "(k,)".to_string(),
+    };
+    let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj.extract().map_err(|e: PyErr| {
+        PyValueError::new_err(format!("{name}: expected an array of floats of shape {want}: {e}"))
+    })?;
+    let shape = arr.shape();
+    if shape.len() != 1 || expected.is_some_and(|n| shape[0] != n) {
+        return Err(PyValueError::new_err(format!("{name}: expected shape {want}, got {}", shape_str(shape))));
+    }
+    let v: Vec<f64> = arr.as_array().iter().copied().collect();
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!("{name}: entry {i} is not finite ({})", v[i])));
+    }
+    Ok(v)
+}
+
+fn vector3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vector3<f64>> {
+    let v = vector(name, obj, Some(3))?;
+    Ok(Vector3::new(v[0], v[1], v[2]))
+}
+
+fn finite_scalar(name: &str, v: f64) -> PyResult<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(PyValueError::new_err(format!("{name}: must be a finite number, got {v}")))
+    }
+}
+
+// ------------------------------------------------------------------- Model ----
+
+/// A robot model built from a robot file (TOML; schema in
+/// crates/gvs-core/src/robot_file.rs). Immutable; safe to share between threads.
+#[pyclass(module = "rdsr._core", name = "Model", frozen)]
+struct PyModel {
+    model: Arc<gvs_core::Model>,
+    /// A reusable solver workspace; a concurrent solve that finds it busy uses a fresh one.
+    workspace: Mutex<Workspace>,
+}
+
+impl PyModel {
+    fn wrap(model: gvs_core::Model) -> Self {
+        let workspace = Mutex::new(Workspace::new(&model));
+        Self { model: Arc::new(model), workspace }
+    }
+}
+
+#[pymethods]
+impl PyModel {
+    /// Parses and validates a robot file given as TOML text.
+    #[staticmethod]
+    fn from_toml_str(py: Python<'_>, text: &str) -> PyResult<Self> {
+        guard(|| gvs_core::Model::from_toml_str(text).map(Self::wrap).map_err(|e| map_error(py, e)))
+    }
+
+    /// Reads, parses and validates a robot file (TOML) at `path`.
+    #[staticmethod]
+    fn from_toml(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        guard(|| {
+            let text = std::fs::read_to_string(&path)?;
+            gvs_core::Model::from_toml_str(&text).map(Self::wrap).map_err(|e| map_error(py, e))
+        })
+    }
+
+    /// Robot name.
+    #[getter]
+    fn name(&self) -> String {
+        self.model.name.clone()
+    }
+
+    /// Number of generalised (strain) coordinates.
+    #[getter]
+    fn n_dof(&self) -> usize {
+        self.model.n_dof
+    }
+
+    /// Actuator names, in model order.
+    #[getter]
+    fn actuator_names(&self) -> Vec<String> {
+        self.model.actuators.iter().map(|a| a.name.clone()).collect()
+    }
+
+    /// Sensor names, in model order.
+    #[getter]
+    fn sensor_names(&self) -> Vec<String> {
+        self.model.sensors.iter().map(|s| s.name.clone()).collect()
+    }
+
+    /// For each actuator, "length" (length-controlled: actuation is a length
+    /// change in m) or "force" (force-controlled: actuation is a tension in N).
+    #[getter]
+    fn actuator_controls(&self) -> Vec<&'static str> {
+        self.model
+            .actuators
+            .iter()
+            .map(|a| match a.control {
+                Control::Length => "length",
+                Control::Force => "force",
+            })
+            .collect()
+    }
+
+    /// Nominal (straight-arm) absolute actuator length readings, m.
+    #[getter]
+    fn actuator_nominal_lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.model.actuators.iter().map(|a| a.nominal_length).collect())
+    }
+
+    /// Backbone arc length, m.
+    #[getter]
+    fn length(&self) -> f64 {
+        self.model.length
+    }
+
+    /// Gravitational acceleration from the robot file, m/s^2, global frame, shape (3,).
+    #[getter]
+    fn gravity<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.model.gravity.as_slice())
+    }
+
+    /// Absolute rod readings (m, one per actuator) to length changes (m):
+    /// reading minus nominal length.
+    fn actuation_from_rod_lengths<'py>(
+        &self,
+        py: Python<'py>,
+        lengths: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guard(|| {
+            let l = vector("lengths", lengths, Some(self.model.actuators.len()))?;
+            let a = self.model.actuation_from_rod_lengths(&l).map_err(|e| map_error(py, e))?;
+            Ok(PyArray1::from_vec(py, a))
+        })
+    }
+
+    /// Forward statics.
+    ///
+    /// actuation: (n_actuators,), per actuator the length change (m) of a
+    /// length-controlled one or the tension (N) of a force-controlled one.
+    /// loads: list of (at_m, force (3,) N, moment (3,) N m), global frame.
+    /// gravity: (3,) m/s^2 global, None = the robot file's.
+    /// start: a StaticSolution of this model to warm-start from.
+    /// max_iterations: Newton iterations per attempt (default 60).
+    /// max_time_s: wall-time cap, s (default 2).
+    /// Raises ConvergenceError (with diagnostics) if the solver does not converge.
+    #[pyo3(signature = (actuation, loads, gravity=None, start=None, max_iterations=None, max_time_s=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn solve<'py>(
+        &self,
+        py: Python<'py>,
+        actuation: &Bound<'py, PyAny>,
+        loads: Vec<Bound<'py, PyAny>>,
+        gravity: Option<&Bound<'py, PyAny>>,
+        start: Option<Bound<'py, PyStaticSolution>>,
+        max_iterations: Option<usize>,
+        max_time_s: Option<f64>,
+    ) -> PyResult<PyStaticSolution> {
+        guard(|| {
+            let model = &self.model;
+            let actuation = vector("actuation", actuation, Some(model.actuators.len()))?;
+            let mut specs = Vec::with_capacity(loads.len());
+            for (i, l) in loads.iter().enumerate() {
+                let (at, force, moment): (f64, Bound<'py, PyAny>, Bound<'py, PyAny>) =
+                    l.extract().map_err(|e: PyErr| {
+                        PyValueError::new_err(format!(
+                            "loads[{i}]: expected a tuple (at_m, force (3,), moment (3,)): {e}"
+                        ))
+                    })?;
+                let at = finite_scalar(&format!("loads[{i}].at"), at)?;
+                let force = vector3(&format!("loads[{i}].force"), &force)?;
+                let moment = vector3(&format!("loads[{i}].moment"), &moment)?;
+                specs.push(LoadSpec { at, force, moment });
+            }
+            let gravity = gravity.map(|g| vector3("gravity", g)).transpose()?;
+            let mut opts = SolveOptions::default();
+            if let Some(n) = max_iterations {
+                if n == 0 {
+                    return Err(PyValueError::new_err("max_iterations: must be >= 1, got 0"));
+                }
+                opts.max_iterations = n;
+            }
+            if let Some(t) = max_time_s {
+                if !(t.is_finite() && t > 0.0) {
+                    return Err(PyValueError::new_err(format!("max_time_s: must be a finite number > 0, got {t}")));
+                }
+                opts.max_time_s = t;
+            }
+            let start_sol = start.as_ref().map(|s| &s.get().solution);
+            if let Some(s) = start_sol {
+                if s.model_name != model.name || s.q.len() != model.n_dof {
+                    return Err(PyValueError::new_err(format!(
+                        "start: a solution of model {:?} with {} coordinates cannot start a solve of {:?} with {}",
+                        s.model_name,
+                        s.q.len(),
+                        model.name,
+                        model.n_dof
+                    )));
+                }
+            }
+            let workspace = &self.workspace;
+            let result = py.detach(|| {
+                guard_core(|| match workspace.try_lock() {
+                    Ok(mut ws) => model.solve_with(&mut ws, &actuation, &specs, gravity, start_sol, &opts),
+                    Err(TryLockError::WouldBlock) | Err(TryLockError::Poisoned(_)) => {
+                        model.solve(&actuation, &specs, gravity, start_sol, &opts)
+                    }
+                })
+            });
+            match result {
+                Ok(Ok(solution)) => Ok(PyStaticSolution { model: Arc::clone(model), solution }),
+                Ok(Err(e)) => Err(map_error(py, e)),
+                Err(what) => Err(PyRuntimeError::new_err(format!("internal error in gvs-core: {what}"))),
+            }
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Model(name={:?}, n_dof={}, actuators={}, sensors={}, length={} m)",
+            self.model.name,
+            self.model.n_dof,
+            self.model.actuators.len(),
+            self.model.sensors.len(),
+            self.model.length
+        )
+    }
+}
+
+/// As [`guard`] for code that runs without the GIL: returns the panic message.
+fn guard_core<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    catch_unwind(AssertUnwindSafe(f)).map_err(|payload| {
+        if let Some(s) = payload.downcast_ref::<&str>() {
+            (*s).to_string()
+        } else if let Some(s) = payload.downcast_ref::<String>() {
+            s.clone()
+        } else {
+            "unknown panic payload".to_string()
+        }
+    })
+}
+
+// ---------------------------------------------------------- StaticSolution ----
+
+/// The converged result of a forward solve (a failed solve raises
+/// ConvergenceError instead).
+#[pyclass(module = "rdsr._core", name = "StaticSolution", frozen)]
+struct PyStaticSolution {
+    model: Arc<gvs_core::Model>,
+    solution: gvs_core::StaticSolution,
+}
+
+impl PyStaticSolution {
+    fn arc_lengths(&self, name: &str, xs: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        let xs = vector(name, xs, None)?;
+        for (i, &x) in xs.iter().enumerate() {
+            self.check_arc_length(&format!("{name}[{i}]"), x)?;
+        }
+        Ok(xs)
+    }
+
+    fn check_arc_length(&self, name: &str, x: f64) -> PyResult<()> {
+        let l = self.model.length;
+        let tol = 1e-12 * l.max(1.0);
+        if !x.is_finite() || x < -tol || x > l + tol {
+            return Err(PyValueError::new_err(format!(
+                "{name}: arc length {x} m lies outside the backbone [0, {l}] m"
+            )));
+        }
+        Ok(())
+    }
+}
+
+#[pymethods]
+impl PyStaticSolution {
+    /// Generalised coordinates, shape (n_dof,).
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.solution.q)
+    }
+
+    /// Actuator forces, N, tension positive (a pushing rod is negative), shape (n_actuators,).
+    #[getter]
+    fn u<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.solution.u)
+    }
+
+    /// Actuator length changes, m, shape (n_actuators,).
+    #[getter]
+    fn actuator_lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.solution.actuator_lengths)
+    }
+
+    /// Sensor length changes, m, shape (n_sensors,).
+    #[getter]
+    fn sensor_lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.solution.sensor_lengths)
+    }
+
+    /// Gravity used, m/s^2, global frame, shape (3,).
+    #[getter]
+    fn gravity<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.solution.gravity.as_slice())
+    }
+
+    /// Always True: a solve that does not converge raises ConvergenceError.
+    #[getter]
+    fn converged(&self) -> bool {
+        true
+    }
+
+    /// Newton/LM iterations over all attempts and continuation steps.
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.solution.report.iterations
+    }
+
+    /// Final scaled residual norm.
+    #[getter]
+    fn residual_norm(&self) -> f64 {
+        self.solution.report.residual_norm
+    }
+
+    /// Load-continuation steps taken (0 when the direct solve converged).
+    #[getter]
+    fn continuation_steps(&self) -> usize {
+        self.solution.report.continuation_steps
+    }
+
+    /// Wall time of the solve measured inside gvs-core, s.
+    #[getter]
+    fn solve_time_s(&self) -> f64 {
+        self.solution.report.elapsed_s
+    }
+
+    /// Name of the model this solution belongs to.
+    #[getter]
+    fn model_name(&self) -> String {
+        self.solution.model_name.clone()
+    }
+
+    /// Backbone positions, m, global frame, at arc lengths `X` (m, shape (k,)); shape (k, 3).
+    #[allow(non_snake_case)]
+    fn positions<'py>(&self, py: Python<'py>, X: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guard(|| {
+            let xs = self.arc_lengths("X", X)?;
+            let frames = self.solution.frames(&self.model, &xs).map_err(|e| map_error(py, e))?;
+            let data: Vec<f64> = frames.iter().flat_map(|g| [g.p[0], g.p[1], g.p[2]]).collect();
+            let arr = Array2::from_shape_vec((xs.len(), 3), data).expect("k x 3 positions");
+            Ok(arr.into_pyarray(py))
+        })
+    }
+
+    /// Homogeneous frames (4 x 4: rotation columns are the local axes, last
+    /// column the position in m), global frame, at arc lengths `X` (m, shape
+    /// (k,)); shape (k, 4, 4).
+    #[allow(non_snake_case)]
+    fn frames<'py>(&self, py: Python<'py>, X: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        guard(|| {
+            let xs = self.arc_lengths("X", X)?;
+            let frames = self.solution.frames(&self.model, &xs).map_err(|e| map_error(py, e))?;
+            let mut arr = Array3::<f64>::zeros((xs.len(), 4, 4));
+            for (k, g) in frames.iter().enumerate() {
+                for i in 0..3 {
+                    for j in 0..3 {
+                        arr[(k, i, j)] = g.r[(i, j)];
+                    }
+                    arr[(k, i, 3)] = g.p[i];
+                }
+                arr[(k, 3, 3)] = 1.0;
+            }
+            Ok(arr.into_pyarray(py))
+        })
+    }
+
+    /// Geometric Jacobian at arc length `x` (m): maps qdot to the body twist
+    /// [angular; linear] in the local frame at `x`; shape (6, n_dof).
+    fn jacobian<'py>(&self, py: Python<'py>, x: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guard(|| {
+            self.check_arc_length("x", x)?;
+            let (_, j) = self.solution.jacobian(&self.model, x).map_err(|e| map_error(py, e))?;
+            let arr = Array2::from_shape_fn((6, j.ncols()), |(r, c)| j[(r, c)]);
+            Ok(arr.into_pyarray(py))
+        })
+    }
+
+    /// Tip position, m, global frame; shape (3,).
+    fn tip_position<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guard(|| {
+            let p = self.solution.tip_position(&self.model).map_err(|e| map_error(py, e))?;
+            Ok(PyArray1::from_slice(py, p.as_slice()))
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "StaticSolution(model={:?}, iterations={}, residual_norm={:.3e}, continuation_steps={}, solve_time_s={:.3e})",
+            self.solution.model_name,
+            self.solution.report.iterations,
+            self.solution.report.residual_norm,
+            self.solution.report.continuation_steps,
+            self.solution.report.elapsed_s
+        )
+    }
+}
+
+// ------------------------------------------------------------------ module ----
+
+/// Panics on purpose, inside the same guard as every other entry point, so a
+/// test can prove that a panic arrives in Python as RuntimeError.
+#[pyfunction]
+fn _panic_for_test() -> PyResult<()> {
+    guard(|| -> PyResult<()> { panic!("deliberate panic from rdsr._core._panic_for_test") })
+}
+
+/// The private extension module of rdsr (use the public `rdsr` package).
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add_class::<PyModel>()?;
+    m.add_class::<PyStaticSolution>()?;
+    m.add("RobotFileError", py.get_type::<RobotFileError>())?;
+    m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
+    m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

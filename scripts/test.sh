@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The whole test suite, as CI runs it: set-up, Rust format/lint/tests, Python
+# lint/tests. Stops at the first failure.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "setup"
+scripts/setup.sh
+# pyo3's build script: use the venv's interpreter for cargo too.
+export PYO3_PYTHON="$ROOT/.venv/bin/python"
+
+step "cargo fmt --all -- --check"
+cargo fmt --all -- --check
+
+step "cargo clippy --workspace --all-targets -- -D warnings"
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "cargo test --workspace"
+cargo test --workspace
+
+step "ruff check python tests scripts"
+.venv/bin/ruff check python tests scripts
+
+step "pytest -q tests"
+.venv/bin/python -m pytest -q tests
+
+step "all checks passed"
