@@ -68,6 +68,10 @@ pub struct EstimatorSettings {
     pub force_model: ForceModel,
     /// Sensors used (default all); a `false` entry leaves that sensor out.
     pub sensor_mask: Option<Vec<bool>>,
+    /// Bound `|f| <= max_force` (N) on each force (a second-order cone), or none.
+    pub max_force: Option<f64>,
+    /// Box `min <= u_k <= max` (N, tension positive) on every actuator force, or none.
+    pub actuator_force_limits: Option<(f64, f64)>,
     /// Outer iterations (default 40).
     pub max_iterations: usize,
     /// Convergence: parameter step below this times `1 + |p|` (default 1e-8), or a
@@ -86,6 +90,8 @@ impl Default for EstimatorSettings {
             force_prior_sigma: None,
             force_model: ForceModel::Free,
             sensor_mask: None,
+            max_force: None,
+            actuator_force_limits: None,
             max_iterations: 40,
             step_tolerance: 1e-8,
             forward: SolveOptions::default(),
@@ -141,7 +147,9 @@ pub struct Estimator {
     bases: Vec<[Vector3<f64>; 2]>,
     /// Reduced Jacobian of the last estimate and the parameters it belongs to:
     /// a warm start from that estimate reuses it for its first step.
-    last_g: Option<(Vec<f64>, DMatrix<f64>)>,
+    last_g: Option<(Vec<f64>, DMatrix<f64>, DMatrix<f64>)>,
+    /// `du/dp` (n_actuators x n_params) at the point of the last reduced Jacobian.
+    du: DMatrix<f64>,
 }
 
 impl Estimator {
@@ -179,6 +187,19 @@ impl Estimator {
                 ));
             }
         }
+        if let Some(fm) = settings.max_force {
+            if !(fm.is_finite() && fm > 0.0) {
+                return Err(Error::arg("max_force", format!("must be a positive number of N or None, got {fm}")));
+            }
+        }
+        if let Some((lo, hi)) = settings.actuator_force_limits {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(Error::arg(
+                    "actuator_force_limits",
+                    format!("must be finite (min, max) with min < max, N; got ({lo}, {hi})"),
+                ));
+            }
+        }
         let mask = match &settings.sensor_mask {
             None => vec![true; model.sensors.len()],
             Some(m) if m.len() == model.sensors.len() => m.clone(),
@@ -196,7 +217,7 @@ impl Estimator {
         let ws = Workspace::new(&em);
         let chain = ChainBuffer::new(&em);
         let bases = vec![[Vector3::y(), Vector3::z()]; points.len()];
-        Ok(Self { model: em, settings, points, mask, ws, chain, bases, last_g: None })
+        Ok(Self { model: em, settings, points, mask, ws, chain, bases, last_g: None, du: DMatrix::zeros(0, 0) })
     }
 
     /// The settings in use.
@@ -314,6 +335,8 @@ impl Estimator {
         forward(model, &mut self.chain, &q);
         let np = self.n_params();
         let mut dq = DMatrix::zeros(n, np);
+        let mut du = DMatrix::zeros(model.actuators.len(), np);
+        let length_idx = self.ws.length_idx.clone();
         let mut rhs = vec![0.0; m];
         let mut col = 0;
         for k in 0..self.points.len() {
@@ -327,6 +350,9 @@ impl Estimator {
                 }
                 self.ws.lu.solve_in_place(&mut rhs);
                 dq.column_mut(col).copy_from_slice(&rhs[..n]);
+                for (l, &a) in length_idx.iter().enumerate() {
+                    du[(a, col)] = rhs[n + l];
+                }
                 col += 1;
             }
         }
@@ -338,9 +364,13 @@ impl Estimator {
                 rhs[n + l] = 1.0;
                 self.ws.lu.solve_in_place(&mut rhs);
                 dq.column_mut(col).copy_from_slice(&rhs[..n]);
+                for (l, &a) in length_idx.iter().enumerate() {
+                    du[(a, col)] = rhs[n + l];
+                }
                 col += 1;
             }
         }
+        self.du = du;
         let bs = sensor_jacobian(model, &q);
         let ss = self.settings.sensor_sigma;
         let rows_s: Vec<usize> = (0..model.sensors.len()).filter(|&i| self.mask[i]).collect();
@@ -377,6 +407,63 @@ impl Estimator {
         }
         let _ = p;
         Ok(g)
+    }
+
+    fn constrained(&self) -> bool {
+        self.settings.max_force.is_some() || self.settings.actuator_force_limits.is_some()
+    }
+
+    /// The damped Gauss-Newton step under the bounds, as a conic QP solved by
+    /// clarabel: `min 1/2 dp^T A dp + grad^T dp` subject to `|f_k + T_k dp| <= F_max`
+    /// (second-order cones) and `min <= u + du/dp dp <= max` (linearised box).
+    fn constrained_step(&self, a: &DMatrix<f64>, grad: &DVector<f64>, p: &[f64], u: &[f64]) -> Option<DVector<f64>> {
+        use clarabel::algebra::CscMatrix;
+        use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+        let np = p.len();
+        let d = self.settings.force_model.dims();
+        let mut rows: Vec<Vec<f64>> = Vec::new();
+        let mut b = Vec::new();
+        let mut cones = Vec::new();
+        if let Some(fmax) = self.settings.max_force {
+            for k in 0..self.points.len() {
+                // s = [F_max; f_k + T_k dp] in the cone: rows [0; -T_k].
+                rows.push(vec![0.0; np]);
+                b.push(fmax);
+                let f = self.force(p, k);
+                let basis = self.force_basis(k);
+                for i in 0..3 {
+                    let mut row = vec![0.0; np];
+                    for (c, e) in basis.iter().enumerate() {
+                        row[d * k + c] = -e[i];
+                    }
+                    rows.push(row);
+                    b.push(f[i]);
+                }
+                cones.push(SupportedConeT::SecondOrderConeT(4));
+            }
+        }
+        if let Some((lo, hi)) = self.settings.actuator_force_limits {
+            let na = self.model.actuators.len();
+            for k in 0..na {
+                rows.push((0..np).map(|c| self.du[(k, c)]).collect());
+                b.push(hi - u[k]);
+                rows.push((0..np).map(|c| -self.du[(k, c)]).collect());
+                b.push(u[k] - lo);
+            }
+            cones.push(SupportedConeT::NonnegativeConeT(2 * na));
+        }
+        let pm: Vec<Vec<f64>> =
+            (0..np).map(|i| (0..np).map(|j| if j >= i { a[(i, j)] } else { 0.0 }).collect()).collect();
+        let pcsc = CscMatrix::from(&pm);
+        let acsc = CscMatrix::from(&rows);
+        let q: Vec<f64> = grad.iter().copied().collect();
+        let settings = DefaultSettingsBuilder::default().verbose(false).max_iter(100).build().ok()?;
+        let mut solver = DefaultSolver::new(&pcsc, &q, &acsc, &b, &cones, settings).ok()?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => Some(DVector::from_vec(solver.solution.x.clone())),
+            _ => None,
+        }
     }
 
     fn update_bases(&mut self) {
@@ -435,11 +522,16 @@ impl Estimator {
         let mut converged = false;
         let mut iterations = 0;
         let reuse = match (&self.last_g, start) {
-            (Some((pl, g)), Some(s)) if warm && *pl == s.parameters && g.ncols() == np => Some(g.clone()),
+            (Some((pl, g, du)), Some(s)) if warm && *pl == s.parameters && g.ncols() == np => {
+                Some((g.clone(), du.clone()))
+            }
             _ => None,
         };
         let mut g = match reuse {
-            Some(g) => g,
+            Some((g, du)) => {
+                self.du = du;
+                g
+            }
             None => self.reduced_jacobian(&p, &loads, &act)?,
         };
         let ws_backup_len = self.ws.z.len();
@@ -451,16 +543,29 @@ impl Estimator {
             let grad = &gt * DVector::from_column_slice(&r);
             let scale = (0..np).map(|i| jtj[(i, i)]).fold(0.0, f64::max).max(1e-300);
             let mut accepted = false;
+            let mut qp_failures = 0;
             for _ in 0..30 {
                 let mut a = jtj.clone();
                 for i in 0..np {
                     a[(i, i)] += mu * (jtj[(i, i)] + 1e-12 * scale);
                 }
-                let Some(chol) = a.cholesky() else {
-                    mu *= 10.0;
-                    continue;
+                let dp = if self.constrained() {
+                    let u_now = self.ws.u().to_vec();
+                    match self.constrained_step(&a, &grad, &p, &u_now) {
+                        Some(dp) => dp,
+                        None => {
+                            qp_failures += 1;
+                            mu *= 10.0;
+                            continue;
+                        }
+                    }
+                } else {
+                    let Some(chol) = a.cholesky() else {
+                        mu *= 10.0;
+                        continue;
+                    };
+                    chol.solve(&(-&grad))
                 };
-                let dp = chol.solve(&(-&grad));
                 let p_trial: Vec<f64> = p.iter().zip(dp.iter()).map(|(a, b)| a + b).collect();
                 z_backup.copy_from_slice(&self.ws.z);
                 let trial = self.forward_solve(&p_trial, actuator_lengths, true, &mut loads, &mut act);
@@ -493,10 +598,14 @@ impl Estimator {
                 mu *= 10.0;
             }
             if !accepted {
-                // No step lowers the cost: the current point is a stationary point to working precision.
+                // No step lowers the cost: a stationary point to working precision, unless
+                // every bounded subproblem failed (infeasible bounds), which is not convergence.
                 self.ws.z.copy_from_slice(&z_backup);
                 let _ = self.forward_solve(&p, actuator_lengths, true, &mut loads, &mut act)?;
-                converged = true;
+                converged = !(self.constrained() && qp_failures >= 30);
+                if !converged {
+                    break;
+                }
             }
             if self.settings.force_model == ForceModel::Orthogonal {
                 // Keep each force in the plane normal to the current tangent.
@@ -517,7 +626,7 @@ impl Estimator {
             g = self.reduced_jacobian(&p, &loads, &act)?;
         }
         let est = self.pack(&p, &g, sensor_lengths, cost, converged, iterations, report)?;
-        self.last_g = Some((p, g));
+        self.last_g = Some((p, g, self.du.clone()));
         Ok(est)
     }
 

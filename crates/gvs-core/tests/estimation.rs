@@ -267,3 +267,42 @@ fn bad_input_is_rejected_with_the_argument_named() {
     assert!(err.contains("force_points"), "{err}");
     assert!(ForceModel::parse("normal").is_err());
 }
+
+#[test]
+fn force_cone_and_rod_force_box_are_respected() {
+    let model = model();
+    let f_true = Vector3::new(0.5, -1.0, 1.5); // |f| = 1.87 N
+    let truth = simulate(&model, &S7, &[(model.length, f_true)]);
+    let fmax = 1.2;
+    let mut est = estimator(&model, &[model.length], |s| s.max_force = Some(fmax));
+    let e = est.estimate(&truth.actuator_lengths, &truth.sensor_lengths, None).unwrap();
+    let norm = e.forces[0].norm();
+    println!(
+        "cone F_max = {fmax} N: |f| = {norm:.9} N, direction cosine with the truth {:.4}",
+        e.forces[0].dot(&f_true) / (norm * f_true.norm())
+    );
+    assert!((norm - fmax).abs() < 1e-6, "|f| = {norm}");
+    // Optimal on the cone: no feasible candidate fits better, e.g. the truth scaled onto it.
+    let cost_of = |f: Vector3<f64>| {
+        let s = simulate(&model, &S7, &[(model.length, f)]);
+        let sigma = EstimatorSettings::default().sensor_sigma;
+        0.5 * s.sensor_lengths.iter().zip(&truth.sensor_lengths).map(|(a, b)| ((a - b) / sigma).powi(2)).sum::<f64>()
+    };
+    let scaled = f_true * (fmax / f_true.norm());
+    println!("cost on the cone: estimate {:.6}, scaled truth {:.6}", e.cost, cost_of(scaled));
+    assert!((e.cost - cost_of(e.forces[0])).abs() < 1e-9 * (1.0 + e.cost));
+    assert!(e.cost < cost_of(scaled));
+    // A loose cone changes nothing.
+    let mut loose = estimator(&model, &[model.length], |s| s.max_force = Some(10.0));
+    let e2 = loose.estimate(&truth.actuator_lengths, &truth.sensor_lengths, None).unwrap();
+    assert!((e2.forces[0] - f_true).norm() < 1e-6);
+    // Rod force box tighter than the true rod forces: every estimated rod force within it.
+    let umax = truth.u.iter().fold(0.0f64, |a, u| a.max(u.abs()));
+    let lim = 0.8 * umax;
+    let mut boxed = estimator(&model, &[model.length], |s| s.actuator_force_limits = Some((-lim, lim)));
+    let e3 = boxed.estimate(&truth.actuator_lengths, &truth.sensor_lengths, None).unwrap();
+    println!("box |u| <= {lim:.3} N: u = {:?}", e3.u);
+    assert!(e3.u.iter().all(|u| u.abs() <= lim * (1.0 + 1e-4)), "{:?}", e3.u);
+    let bad = Estimator::new(&model, EstimatorSettings { max_force: Some(-1.0), ..Default::default() });
+    assert!(bad.unwrap_err().to_string().contains("max_force"));
+}
