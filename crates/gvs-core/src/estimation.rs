@@ -132,6 +132,9 @@ pub struct Estimate {
     pub forward_report: SolveReport,
     /// Reduced parameters (forces, length errors) for warm starts.
     pub parameters: Vec<f64>,
+    /// Whether the covariance comes from the reduced Jacobian of this sample
+    /// (always for [`Estimator::estimate`]; a [`Tracker`] may reuse the previous one).
+    pub jacobian_fresh: bool,
 }
 
 /// A reusable estimator for one model and one set of settings.
@@ -488,6 +491,19 @@ impl Estimator {
         sensor_lengths: &[f64],
         start: Option<&Estimate>,
     ) -> Result<Estimate> {
+        self.estimate_inner(actuator_lengths, sensor_lengths, start, false)
+    }
+
+    /// `allow_stale`: a warm start may keep the previous sample's reduced Jacobian
+    /// for its steps (a chord Gauss-Newton) while each step cuts the cost at least
+    /// tenfold; the covariance then comes from that Jacobian and the estimate says so.
+    fn estimate_inner(
+        &mut self,
+        actuator_lengths: &[f64],
+        sensor_lengths: &[f64],
+        start: Option<&Estimate>,
+        allow_stale: bool,
+    ) -> Result<Estimate> {
         self.check_measurements(actuator_lengths, sensor_lengths)?;
         let np = self.n_params();
         let mut p = vec![0.0; np];
@@ -527,6 +543,7 @@ impl Estimator {
             }
             _ => None,
         };
+        let mut fresh = reuse.is_none();
         let mut g = match reuse {
             Some((g, du)) => {
                 self.du = du;
@@ -538,6 +555,7 @@ impl Estimator {
         let mut z_backup = vec![0.0; ws_backup_len];
         while iterations < self.settings.max_iterations {
             iterations += 1;
+            let cost_before = cost;
             let gt = g.transpose();
             let jtj = &gt * &g;
             let grad = &gt * DVector::from_column_slice(&r);
@@ -623,9 +641,14 @@ impl Estimator {
                 // to first order in that step, so it serves for the covariance.
                 break;
             }
+            if allow_stale && !fresh && accepted && cost <= 0.1 * cost_before {
+                continue;
+            }
             g = self.reduced_jacobian(&p, &loads, &act)?;
+            fresh = true;
         }
-        let est = self.pack(&p, &g, sensor_lengths, cost, converged, iterations, report)?;
+        let mut est = self.pack(&p, &g, sensor_lengths, cost, converged, iterations, report)?;
+        est.jacobian_fresh = fresh;
         self.last_g = Some((p, g, self.du.clone()));
         Ok(est)
     }
@@ -730,6 +753,7 @@ impl Estimator {
             iterations,
             forward_report: report,
             parameters: p.to_vec(),
+            jacobian_fresh: true,
         })
     }
 }
@@ -741,19 +765,25 @@ impl Estimator {
 pub struct Tracker {
     estimator: Estimator,
     last: Option<Estimate>,
+    /// Samples since the reduced Jacobian was last recomputed.
+    stale_samples: usize,
+    /// Recompute the reduced Jacobian at least every this many samples (default 10; 0 = every sample).
+    pub refresh_every: usize,
 }
 
 impl Tracker {
     /// Wraps an estimator.
     pub fn new(estimator: Estimator) -> Self {
-        Self { estimator, last: None }
+        Self { estimator, last: None, stale_samples: 0, refresh_every: 10 }
     }
 
     /// Estimates one sample.
     pub fn update(&mut self, actuator_lengths: &[f64], sensor_lengths: &[f64]) -> Result<Estimate> {
         let start = self.last.take();
-        match self.estimator.estimate(actuator_lengths, sensor_lengths, start.as_ref()) {
+        let allow_stale = self.stale_samples < self.refresh_every;
+        match self.estimator.estimate_inner(actuator_lengths, sensor_lengths, start.as_ref(), allow_stale) {
             Ok(e) => {
+                self.stale_samples = if e.jacobian_fresh { 0 } else { self.stale_samples + 1 };
                 self.last = Some(e.clone());
                 Ok(e)
             }
@@ -767,5 +797,6 @@ impl Tracker {
     /// Forgets the last estimate.
     pub fn reset(&mut self) {
         self.last = None;
+        self.stale_samples = 0;
     }
 }

@@ -247,7 +247,10 @@ fn tracker_follows_a_slow_trajectory_and_recovers_after_a_bad_sample() {
         assert!((e.forces[0] - f).norm() < 1e-6, "sample {i}");
         last = Some(e);
     }
-    assert!(last.unwrap().iterations <= 3);
+    // Chord steps with the previous sample's reduced Jacobian converge linearly but cheaply.
+    let last = last.unwrap();
+    println!("tracker: last sample {} iterations, fresh Jacobian {}", last.iterations, last.jacobian_fresh);
+    assert!(last.iterations <= 8);
 }
 
 #[test]
