@@ -4,6 +4,7 @@
 pub mod basis;
 pub mod error;
 pub mod estimation;
+pub mod inverse;
 pub mod kinematics;
 pub mod lengths;
 pub mod lie;
