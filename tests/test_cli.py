@@ -48,7 +48,7 @@ def test_demo_prints_every_configuration(paper: rdsr.Model) -> None:
     # The printed tip of S1 is the library's, in mm.
     sol = paper.solve(paper.actuation_from_rod_lengths(CONFIGURATIONS["S1"]))
     tip_mm = [float(v) for v in rows["S1"].split()[1:4]]
-    np.testing.assert_allclose(tip_mm, sol.tip_position() * 1e3, atol=0.006)
+    np.testing.assert_allclose(tip_mm, sol.tip_position * 1e3, atol=0.006)
     # ... and so are its rod forces (N) and the iteration count.
     cells = rows["S1"].split("|")
     np.testing.assert_allclose([float(v) for v in cells[1].split()], sol.u, atol=6e-4)
@@ -70,7 +70,7 @@ def test_simulate_json_matches_the_library(paper: rdsr.Model) -> None:
     assert out["robot"] == "rdsr_2module"
     assert out["converged"] is True
     assert out["iterations"] == sol.iterations
-    np.testing.assert_allclose(out["tip_position_m"], sol.tip_position(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out["tip_position_m"], sol.tip_position, rtol=0, atol=1e-12)
     np.testing.assert_allclose(out["actuator_forces_N"], sol.u, rtol=0, atol=1e-9)
     np.testing.assert_allclose(out["sensor_length_changes_m"], sol.sensor_lengths, atol=1e-12)
     assert len(out["q"]) == 18
@@ -120,3 +120,33 @@ def test_simulate_rejects_malformed_numbers() -> None:
     proc = run("simulate", "--rod-lengths", "0.16,abc")
     assert proc.returncode == 2
     assert "comma-separated numbers" in proc.stderr
+
+
+def test_noise_study_prints_the_paper_cases() -> None:
+    proc = run("noise-study", "--trials", "2", "--seed", "1")
+    assert proc.returncode == 0, proc.stderr
+    rows = [line for line in proc.stdout.splitlines() if line[:2] in {"S4", "S5"}]
+    assert len(rows) == 12  # S4, S5 x (x_l, z_l) x 3 error bounds
+    for case, paper in [("S4 x_l", "up to 2 N"), ("S4 z_l", "about 0.6 N")]:
+        assert sum(r.startswith(case) and r.endswith(paper) for r in rows) == 3
+    assert "2 trials per row" in proc.stdout
+
+
+def test_noise_study_json_matches_the_library() -> None:
+    proc = run("noise-study", "--trials", "2", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["seed"] == 0 and len(out["rows"]) == 12
+    first = out["rows"][0]
+    assert (first["configuration"], first["axis"], first["ds"]) == ("S4", "x_l", 0.2e-3)
+    expected = rdsr.study.noise_study(
+        rdsr.Model.paper(), CONFIGURATIONS["S4"], [2.0, 0.0, 0.0], ds=(0.2e-3,), trials=2
+    )[0]
+    for key, value in expected.items():
+        assert first[key] == pytest.approx(value, rel=1e-12), key
+
+
+def test_noise_study_rejects_zero_trials() -> None:
+    proc = run("noise-study", "--trials", "0")
+    assert proc.returncode == 2
+    assert "--trials" in proc.stderr

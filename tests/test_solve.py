@@ -19,7 +19,7 @@ def test_small_tip_force_matches_euler_bernoulli() -> None:
     model = rdsr.Model.from_toml_str(cantilever_toml(length, ei))
     sol = model.solve([], [rdsr.PointForce("tip", [0.0, f, 0.0])])
     expected = f * length**3 / (3 * ei)
-    tip = sol.tip_position()
+    tip = sol.tip_position
     assert tip[1] == pytest.approx(expected, rel=5e-3)
     assert tip[0] == pytest.approx(length, rel=1e-6)
     assert abs(tip[2]) < 1e-12
@@ -65,9 +65,11 @@ def test_solution_outputs_have_documented_shapes_and_types(paper: rdsr.Model) ->
     p = sol.positions(xs)
     assert p.shape == (7, 3) and p.dtype == np.float64
     np.testing.assert_allclose(p[0], [0.0, 0.0, 0.0], atol=1e-15)  # identity base
-    tip = sol.tip_position()
-    assert tip.shape == (3,)
+    tip = sol.tip_position  # a read-only attribute, not a method
+    assert isinstance(tip, np.ndarray) and tip.shape == (3,) and tip.dtype == np.float64
     np.testing.assert_allclose(p[-1], tip, atol=1e-15)
+    with pytest.raises(AttributeError):
+        sol.tip_position = np.zeros(3)  # type: ignore[misc]
     assert sol.positions([0.1]).shape == (1, 3)
     assert sol.positions(np.array([], dtype=float)).shape == (0, 3)
 
@@ -102,7 +104,7 @@ def test_jacobian_predicts_the_tip_motion_between_nearby_solutions(paper: rdsr.M
     x = paper.length
     rotation = a.frames([x])[0, :3, :3]
     predicted = rotation @ (a.jacobian(x)[3:] @ (b.q - a.q))
-    moved = b.tip_position() - a.tip_position()
+    moved = b.tip_position - a.tip_position
     assert np.linalg.norm(moved) > 1e-7
     np.testing.assert_allclose(predicted, moved, rtol=0, atol=1e-2 * np.linalg.norm(moved))
 
@@ -117,7 +119,7 @@ def test_warm_start_same_answer_in_fewer_or_equal_iterations(paper: rdsr.Model) 
     # Both converged to the solver tolerance (relative residual 1e-10): the
     # same equilibrium to far better than a micrometre.
     np.testing.assert_allclose(warm.q, cold.q, rtol=0, atol=1e-7)
-    np.testing.assert_allclose(warm.tip_position(), cold.tip_position(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(warm.tip_position, cold.tip_position, rtol=0, atol=1e-9)
     np.testing.assert_allclose(warm.u, cold.u, rtol=0, atol=1e-6)
     # Restarting from the answer itself takes at most one iteration.
     again = paper.solve(actuation, loads, start=cold)
@@ -132,7 +134,7 @@ def test_gravity_override(paper: rdsr.Model) -> None:
     weightless = paper.solve(actuation, gravity=[0.0, 0.0, 0.0])
     np.testing.assert_allclose(explicit.q, with_file.q, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(weightless.gravity, np.zeros(3))
-    assert np.linalg.norm(weightless.tip_position() - with_file.tip_position()) > 1e-4
+    assert np.linalg.norm(weightless.tip_position - with_file.tip_position) > 1e-4
 
 
 def test_list_and_integer_inputs_are_accepted(paper: rdsr.Model) -> None:
@@ -150,7 +152,7 @@ def test_solves_run_in_threads(paper: rdsr.Model) -> None:
     actuation = paper.actuation_from_rod_lengths(S1_RODS)
 
     def run(f: tuple[float, float, float]) -> np.ndarray:
-        return paper.solve(actuation, [rdsr.PointForce("tip", f)]).tip_position()
+        return paper.solve(actuation, [rdsr.PointForce("tip", f)]).tip_position
 
     serial = [run(f) for f in forces]
     with ThreadPoolExecutor(max_workers=4) as pool:

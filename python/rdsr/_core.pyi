@@ -27,11 +27,14 @@ class ConvergenceError(RuntimeError):
     reason: str
     iterations: int
     residual_norm: float
+    """Scaled residual norm of a forward solve; for an estimate, |W r| (dimensionless)."""
     elapsed_s: float
     q: NDArray[np.float64]
     """Last iterate of the generalised coordinates, shape (n_dof,)."""
     u: NDArray[np.float64]
     """Last iterate of the actuator forces, N, shape (n_actuators,)."""
+    estimate: Estimate
+    """Only when an estimator's outer iteration hit its limit: the unconverged estimate."""
 
 @final
 class StaticSolution:
@@ -76,6 +79,7 @@ class StaticSolution:
         """Homogeneous frames, global, at arc lengths ``X`` (m, shape (k,)); shape (k, 4, 4)."""
     def jacobian(self, x: float) -> NDArray[np.float64]:
         """Body-frame Jacobian [angular; linear] at arc length ``x`` (m); shape (6, n_dof)."""
+    @property
     def tip_position(self) -> NDArray[np.float64]:
         """Tip position, m, global; shape (3,)."""
 
@@ -119,6 +123,125 @@ class Model:
         max_time_s: float | None = None,
     ) -> StaticSolution:
         """Forward statics; loads are (at_m, force (3,) N, moment (3,) N m), global."""
+
+@final
+class Estimate:
+    """The result of one estimation (always converged: a failure raises)."""
+
+    @property
+    def forces(self) -> NDArray[np.float64]:
+        """Estimated forces at the force points, N, global frame, shape (k, 3)."""
+    @property
+    def forces_local(self) -> NDArray[np.float64]:
+        """The forces in each point's local frame at the estimated shape, N, shape (k, 3)."""
+    @property
+    def force_covariance(self) -> NDArray[np.float64]:
+        """Linearised posterior covariance of the forces, N^2, global, shape (3k, 3k)."""
+    @property
+    def force_std_local(self) -> NDArray[np.float64]:
+        """Posterior standard deviations along each point's local axes, N, shape (k, 3)."""
+    @property
+    def information_local(self) -> NDArray[np.float64]:
+        """Information of the measurements (no prior) along the local axes, N^-2, shape (k, 3)."""
+    @property
+    def observability(self) -> NDArray[np.float64] | None:
+        """With a prior: 1 - posterior/prior variance along the local axes, shape (k, 3)."""
+    @property
+    def solution(self) -> StaticSolution:
+        """The estimated shape (q, u, lengths, positions(), frames(), tip_position)."""
+    @property
+    def q(self) -> NDArray[np.float64]:
+        """Generalised coordinates of the estimated shape, shape (n_dof,)."""
+    @property
+    def u(self) -> NDArray[np.float64]:
+        """Estimated actuator forces, N, tension positive, shape (n_actuators,)."""
+    @property
+    def actuator_length_errors(self) -> NDArray[np.float64]:
+        """Estimated actuator length errors, m, shape (n_actuators,) (zeros if exact)."""
+    @property
+    def sensor_residuals(self) -> NDArray[np.float64]:
+        """y_s(q) - measured, m, shape (n_sensors,); NaN for masked sensors."""
+    @property
+    def converged(self) -> bool:
+        """True for every returned estimate (see ConvergenceError.estimate)."""
+    @property
+    def iterations(self) -> int:
+        """Outer (Levenberg-Marquardt) iterations."""
+    @property
+    def jacobian_fresh(self) -> bool:
+        """Whether the covariance comes from this sample's reduced Jacobian (see Tracker)."""
+    @property
+    def cost(self) -> float:
+        """Final cost 1/2 |W r|^2 (dimensionless, prior included)."""
+    @property
+    def force_points(self) -> NDArray[np.float64]:
+        """Arc lengths of the force points, m, shape (k,)."""
+    @property
+    def force_model(self) -> Literal["free", "orthogonal"]: ...
+    @property
+    def estimate_time_s(self) -> float:
+        """Wall time of the core call, s."""
+    @property
+    def model_name(self) -> str: ...
+
+@final
+class Estimator:
+    """Shape and force estimator (METHOD.md M10) for one model and settings."""
+
+    def __init__(
+        self,
+        model: Model,
+        force_points: ArrayLike,
+        sensor_sigma: float = 5e-4,
+        actuator_sigma: float | None = None,
+        force_prior_sigma: float | None = None,
+        force_model: str = "free",
+        max_force: float | None = None,
+        sensor_mask: Sequence[bool] | None = None,
+        actuator_force_limits: tuple[float, float] | None = None,
+        max_iterations: int | None = None,
+        max_time_s: float | None = None,
+    ) -> None:
+        """force_points: arc lengths, m; sigmas in m (sensors, actuators) and N (prior);
+        max_force (|f| bound per point) and actuator_force_limits ((min, max)) in N."""
+    def estimate(
+        self,
+        actuator_lengths: ArrayLike,
+        sensor_lengths: ArrayLike,
+        start: Estimate | None = None,
+    ) -> Estimate:
+        """Length changes in m, shapes (n_actuators,) and (n_sensors,)."""
+    @property
+    def force_points(self) -> NDArray[np.float64]: ...
+    @property
+    def sensor_sigma(self) -> float: ...
+    @property
+    def actuator_sigma(self) -> float | None: ...
+    @property
+    def force_prior_sigma(self) -> float | None: ...
+    @property
+    def force_model(self) -> Literal["free", "orthogonal"]: ...
+    @property
+    def max_force(self) -> float | None: ...
+    @property
+    def actuator_force_limits(self) -> tuple[float, float] | None: ...
+    @property
+    def sensor_mask(self) -> list[bool]: ...
+    @property
+    def max_iterations(self) -> int: ...
+
+@final
+class Tracker:
+    """Streaming estimation with its own copy of an estimator."""
+
+    def __init__(self, estimator: Estimator, refresh_every: int | None = None) -> None: ...
+    @property
+    def refresh_every(self) -> int:
+        """Samples in a row that may reuse the reduced Jacobian (0 = every sample refreshes)."""
+    def update(self, actuator_lengths: ArrayLike, sensor_lengths: ArrayLike) -> Estimate:
+        """Length changes in m; warm-starts from the last good estimate."""
+    def reset(self) -> None:
+        """The next sample starts from the zero-force solution."""
 
 def _panic_for_test() -> None:
     """Panics inside the Rust guard (raises RuntimeError); for tests only."""

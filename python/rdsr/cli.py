@@ -2,6 +2,7 @@
 
     rdsr demo
     rdsr simulate --robot FILE --rod-lengths a,b,c,... [--tip-force fx,fy,fz] [--json]
+    rdsr noise-study [--trials N] [--seed S] [--json]
 
 Exit status: 0 on success, 1 when a solve did not converge, 2 on bad input
 (arguments or robot file).
@@ -17,7 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rdsr import ConvergenceError, Model, PointForce, RobotFileError, StaticSolution
+from rdsr import ConvergenceError, Model, PointForce, RobotFileError, StaticSolution, study
 from rdsr.paper import CONFIGURATIONS
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
@@ -56,7 +57,7 @@ def _demo(args: argparse.Namespace) -> int:
             failed += 1
             print(f"{name:4} FAILED: {e}")
             continue
-        tip = sol.tip_position() * 1e3
+        tip = sol.tip_position * 1e3
         forces = " ".join(f"{u:7.3f}" for u in sol.u)
         print(
             f"{name:4} {tip[0]:8.2f} {tip[1]:8.2f} {tip[2]:8.2f} |{forces} | "
@@ -80,7 +81,7 @@ def _solution_dict(model: Model, sol: StaticSolution, wall_s: float) -> dict[str
         "continuation_steps": sol.continuation_steps,
         "solve_time_s": sol.solve_time_s,
         "wall_time_s": wall_s,
-        "tip_position_m": sol.tip_position().tolist(),
+        "tip_position_m": sol.tip_position.tolist(),
         "actuator_names": model.actuator_names,
         "actuator_forces_N": sol.u.tolist(),
         "actuator_length_changes_m": sol.actuator_lengths.tolist(),
@@ -105,7 +106,7 @@ def _simulate(args: argparse.Namespace) -> int:
         json.dump(result, sys.stdout, indent=2)
         print()
         return EXIT_OK
-    tip = sol.tip_position() * 1e3
+    tip = sol.tip_position * 1e3
     print(f"robot: {model.name} ({model.n_dof} DOF)")
     print(f"tip position [mm]: {tip[0]:.3f} {tip[1]:.3f} {tip[2]:.3f}")
     for name, control, u, dl in zip(
@@ -120,6 +121,25 @@ def _simulate(args: argparse.Namespace) -> int:
         f"({sol.continuation_steps} continuation steps), residual {sol.residual_norm:.2e}, "
         f"solve {sol.solve_time_s * 1e3:.2f} ms"
     )
+    return EXIT_OK
+
+
+def _noise_study(args: argparse.Namespace) -> int:
+    if args.trials < 1:
+        raise ValueError(f"--trials: expected an integer >= 1, got {args.trials}")
+    t0 = time.perf_counter()
+    rows = study.paper_noise_study(trials=args.trials, seed=args.seed)
+    wall_s = time.perf_counter() - t0
+    if args.json:
+        # Strict JSON: a statistic without enough successful trials (NaN) becomes null.
+        clean = [
+            {k: None if isinstance(v, float) and v != v else v for k, v in r.items()} for r in rows
+        ]
+        json.dump({"seed": args.seed, "wall_time_s": wall_s, "rows": clean}, sys.stdout, indent=2)
+        print()
+        return EXIT_OK
+    print(study.format_paper_noise_study(rows))
+    print(f"seed {args.seed}, {wall_s:.1f} s")
     return EXIT_OK
 
 
@@ -151,6 +171,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--json", action="store_true", help="print the result as JSON (SI units)")
     sim.set_defaults(func=_simulate)
+    noise = sub.add_parser(
+        "noise-study",
+        help="the paper's simulated noise study (S4, S5; 2 N along x_l and z_l at the tip)",
+    )
+    noise.add_argument(
+        "--trials", type=int, default=100, help="noisy estimates per row (default 100)"
+    )
+    noise.add_argument("--seed", type=int, default=0, help="numpy default_rng seed (default 0)")
+    noise.add_argument("--json", action="store_true", help="print the rows as JSON (SI units)")
+    noise.set_defaults(func=_noise_study)
     return parser
 
 

@@ -14,3 +14,18 @@ CONFIGURATIONS: dict[str, tuple[float, ...]] = {
     "S6": (0.16, 0.16, 0.16, 0.32, 0.32, 0.32),  # straight
     "S7": (0.15, 0.163, 0.163, 0.319, 0.313, 0.319),
 }
+
+#: The paper's simulated noise study (METHOD.md section 7): 2 N along the tip's
+#: local x_l (tangential) and z_l (perpendicular) on S4 and S5, uniform sensor
+#: error in [-ds, ds].
+NOISE_STUDY_DS: tuple[float, ...] = (0.2e-3, 0.6e-3, 1.0e-3)  # m
+NOISE_STUDY_FORCE = 2.0  # N
+
+#: The reported standard deviation of the estimated force per case (configuration,
+#: loaded local axis), N, with the paper's own wording.
+NOISE_STUDY_REPORTED: dict[tuple[str, str], tuple[str, float]] = {
+    ("S4", "x_l"): ("up to", 2.0),
+    ("S4", "z_l"): ("about", 0.6),
+    ("S5", "x_l"): ("about", 0.6),
+    ("S5", "z_l"): ("about", 0.8),
+}

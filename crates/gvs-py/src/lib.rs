@@ -10,7 +10,9 @@
 //!   `NotConverged` -> `ConvergenceError` (a `RuntimeError`) with diagnostics;
 //! - no panic reaches Python: every entry point runs inside [`guard`], which
 //!   turns a panic into `RuntimeError("internal error in gvs-core: ...")`;
-//! - solves release the GIL (`Python::detach`).
+//! - solves and estimates release the GIL (`Python::detach`).
+//!
+//! Estimation (`Estimator`, `Tracker`, `Estimate`) lives in [`estimation`].
 //!
 //! Units are SI (m, N, N m, m/s^2, s) throughout; frames are global unless a
 //! name or doc says otherwise.
@@ -27,6 +29,8 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayL
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+
+mod estimation;
 
 create_exception!(
     rdsr._core,
@@ -45,7 +49,7 @@ create_exception!(
 // ------------------------------------------------------------------ guards ----
 
 /// Runs `f`, turning a panic into a Python `RuntimeError`.
-fn guard<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+pub(crate) fn guard<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(r) => r,
         Err(payload) => {
@@ -62,7 +66,7 @@ fn guard<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
 }
 
 /// Maps a `gvs_core::Error` to its Python exception (the one place this is done).
-fn map_error(py: Python<'_>, e: CoreError) -> PyErr {
+pub(crate) fn map_error(py: Python<'_>, e: CoreError) -> PyErr {
     let message = e.to_string();
     match e {
         CoreError::RobotFile { key, line, .. } => {
@@ -91,7 +95,7 @@ fn map_error(py: Python<'_>, e: CoreError) -> PyErr {
 
 // ------------------------------------------------------------- conversions ----
 
-fn shape_str(shape: &[usize]) -> String {
+pub(crate) fn shape_str(shape: &[usize]) -> String {
     match shape {
         [n] => format!("({n},)"),
         _ => format!("({})", shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
@@ -100,7 +104,7 @@ fn shape_str(shape: &[usize]) -> String {
 
 /// Extracts a float vector of exactly `expected` entries (`None`: any length),
 /// finite, from anything numpy can turn into a 1-D float array.
-fn vector(name: &str, obj: &Bound<'_, PyAny>, expected: Option<usize>) -> PyResult<Vec<f64>> {
+pub(crate) fn vector(name: &str, obj: &Bound<'_, PyAny>, expected: Option<usize>) -> PyResult<Vec<f64>> {
     let want = match expected {
         Some(n) => format!("({n},)"),
         None => "(k,)".to_string(),
@@ -137,8 +141,8 @@ fn finite_scalar(name: &str, v: f64) -> PyResult<f64> {
 /// A robot model built from a robot file (TOML; schema in
 /// crates/gvs-core/src/robot_file.rs). Immutable; safe to share between threads.
 #[pyclass(module = "rdsr._core", name = "Model", frozen)]
-struct PyModel {
-    model: Arc<gvs_core::Model>,
+pub(crate) struct PyModel {
+    pub(crate) model: Arc<gvs_core::Model>,
     /// A reusable solver workspace; a concurrent solve that finds it busy uses a fresh one.
     workspace: Mutex<Workspace>,
 }
@@ -331,7 +335,7 @@ impl PyModel {
 }
 
 /// As [`guard`] for code that runs without the GIL: returns the panic message.
-fn guard_core<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+pub(crate) fn guard_core<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     catch_unwind(AssertUnwindSafe(f)).map_err(|payload| {
         if let Some(s) = payload.downcast_ref::<&str>() {
             (*s).to_string()
@@ -348,9 +352,9 @@ fn guard_core<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 /// The converged result of a forward solve (a failed solve raises
 /// ConvergenceError instead).
 #[pyclass(module = "rdsr._core", name = "StaticSolution", frozen)]
-struct PyStaticSolution {
-    model: Arc<gvs_core::Model>,
-    solution: gvs_core::StaticSolution,
+pub(crate) struct PyStaticSolution {
+    pub(crate) model: Arc<gvs_core::Model>,
+    pub(crate) solution: gvs_core::StaticSolution,
 }
 
 impl PyStaticSolution {
@@ -488,6 +492,7 @@ impl PyStaticSolution {
     }
 
     /// Tip position, m, global frame; shape (3,).
+    #[getter]
     fn tip_position<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guard(|| {
             let p = self.solution.tip_position(&self.model).map_err(|e| map_error(py, e))?;
@@ -524,6 +529,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyStaticSolution>()?;
     m.add("RobotFileError", py.get_type::<RobotFileError>())?;
     m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
+    estimation::register(m)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

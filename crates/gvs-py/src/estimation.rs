@@ -1,0 +1,596 @@
+//! Bindings of `gvs_core::estimation`: `Estimator`, `Tracker` and `Estimate`.
+//!
+//! As in the rest of the crate, this only converts and maps errors. Shapes are
+//! checked here (a `ValueError` naming the argument and the expected shape);
+//! finiteness of the measurements is checked by the core, which knows the
+//! sensor mask (masked sensors may hold NaN) and names every bad index.
+//!
+//! Non-convergence: a forward solve that fails inside the estimator arrives as
+//! the core's `NotConverged` (mapped to `ConvergenceError` as everywhere); an
+//! outer iteration that stops at its iteration limit returns an estimate with
+//! `converged == false` from the core, which is raised here as
+//! `ConvergenceError` too, with the unconverged estimate attached as
+//! `estimate`. A returned `Estimate` has therefore always converged.
+
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
+use std::time::Instant;
+
+use gvs_core::estimation::{Estimate, Estimator, EstimatorSettings, ForceModel, Tracker};
+use gvs_core::solver::{actuator_lengths, sensor_lengths};
+use gvs_core::Error as CoreError;
+use nalgebra::{DMatrix, Vector3};
+use numpy::ndarray::Array2;
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+use crate::{guard, guard_core, map_error, shape_str, vector, ConvergenceError, PyModel, PyStaticSolution};
+
+/// Registers the estimation classes in `rdsr._core`.
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyEstimator>()?;
+    m.add_class::<PyTracker>()?;
+    m.add_class::<PyEstimate>()?;
+    Ok(())
+}
+
+// ------------------------------------------------------------- conversions ----
+
+/// A float vector of exactly `expected` entries; non-finite entries are kept
+/// (the core checks them against the sensor mask and names the indices).
+fn measurements(name: &str, obj: &Bound<'_, PyAny>, expected: usize) -> PyResult<Vec<f64>> {
+    let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj.extract().map_err(|e: PyErr| {
+        PyValueError::new_err(format!("{name}: expected an array of floats of shape ({expected},): {e}"))
+    })?;
+    let shape = arr.shape();
+    if shape.len() != 1 || shape[0] != expected {
+        return Err(PyValueError::new_err(format!("{name}: expected shape ({expected},), got {}", shape_str(shape))));
+    }
+    Ok(arr.as_array().iter().copied().collect())
+}
+
+fn rows3<'py>(py: Python<'py>, v: &[Vector3<f64>]) -> Bound<'py, PyArray2<f64>> {
+    let data: Vec<f64> = v.iter().flat_map(|x| [x[0], x[1], x[2]]).collect();
+    Array2::from_shape_vec((v.len(), 3), data).expect("k x 3").into_pyarray(py)
+}
+
+fn matrix<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(r, c)| m[(r, c)]).into_pyarray(py)
+}
+
+fn force_model_name(m: ForceModel) -> &'static str {
+    match m {
+        ForceModel::Free => "free",
+        ForceModel::Orthogonal => "orthogonal",
+    }
+}
+
+/// Whether estimates of `a` can warm-start `b`: the same reduced parameters
+/// (force points, force model, whether actuator length errors are estimated).
+/// Sigmas, prior, mask and iteration limits may differ.
+fn same_parameters(a: &EstimatorSettings, b: &EstimatorSettings) -> bool {
+    a.force_points == b.force_points
+        && a.force_model == b.force_model
+        && a.actuator_sigma.is_some() == b.actuator_sigma.is_some()
+}
+
+fn parameter_layout(s: &EstimatorSettings) -> String {
+    format!(
+        "force points {:?} m, force model {:?}, {}",
+        s.force_points,
+        force_model_name(s.force_model),
+        if s.actuator_sigma.is_some() { "actuator length errors estimated" } else { "exact actuator lengths" }
+    )
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic inside the core is caught by the guard while the lock is held:
+    // the state it leaves is a workspace mid-solve, which the next call
+    // re-initialises (cold start or `set_state`), so the poison is cleared.
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// What a call of the core estimator or tracker returned, before conversion.
+type CoreOutcome = Result<Result<Estimate, CoreError>, String>;
+
+/// Shared by `Estimator.estimate` and `Tracker.update`: maps errors, raises
+/// `ConvergenceError` for an estimate whose outer iteration did not converge.
+fn finish(
+    py: Python<'_>,
+    outcome: CoreOutcome,
+    model: &Arc<gvs_core::Model>,
+    settings: &Arc<EstimatorSettings>,
+    elapsed_s: f64,
+) -> PyResult<PyEstimate> {
+    let estimate = match outcome {
+        Ok(Ok(e)) => e,
+        Ok(Err(e)) => return Err(map_error(py, e)),
+        Err(what) => return Err(PyRuntimeError::new_err(format!("internal error in gvs-core: {what}"))),
+    };
+    let wrapped = PyEstimate {
+        model: Arc::clone(model),
+        settings: Arc::clone(settings),
+        estimate,
+        elapsed_s,
+        solution: OnceLock::new(),
+    };
+    if wrapped.estimate.converged {
+        return Ok(wrapped);
+    }
+    let e = &wrapped.estimate;
+    let reason =
+        format!("estimator: no convergence within max_iterations = {} outer iterations", settings.max_iterations);
+    let residual_norm = (2.0 * e.cost).sqrt();
+    let message =
+        format!("solver did not converge: {reason} (weighted residual norm {residual_norm:.3e}, {elapsed_s:.3} s)");
+    let err = ConvergenceError::new_err(message);
+    let v = err.value(py);
+    let _ = v.setattr("reason", reason);
+    let _ = v.setattr("iterations", e.iterations);
+    let _ = v.setattr("residual_norm", residual_norm);
+    let _ = v.setattr("elapsed_s", elapsed_s);
+    let _ = v.setattr("q", PyArray1::from_slice(py, &e.q));
+    let _ = v.setattr("u", PyArray1::from_slice(py, &e.u));
+    let _ = v.setattr("estimate", Py::new(py, wrapped)?);
+    Err(err)
+}
+
+// --------------------------------------------------------------- Estimator ----
+
+/// Shape and 3-D force estimation (METHOD.md section 5, M10) for one model and
+/// one set of settings. Keeps its workspace between calls; calls on one
+/// estimator from several threads are serialised.
+#[pyclass(module = "rdsr._core", name = "Estimator", frozen)]
+pub(crate) struct PyEstimator {
+    model: Arc<gvs_core::Model>,
+    settings: Arc<EstimatorSettings>,
+    estimator: Mutex<Estimator>,
+}
+
+#[pymethods]
+impl PyEstimator {
+    /// model: an rdsr._core.Model. force_points: arc lengths of the force
+    /// points, m, shape (k,), k >= 1. sensor_sigma: sensor length-change std,
+    /// m. actuator_sigma: actuator length std, m (None = exact).
+    /// force_prior_sigma: zero-mean prior std per force component, N (None =
+    /// no prior). force_model: "free" or "orthogonal". max_force: bound
+    /// |f| <= max_force on each force, N (None = none). sensor_mask: one bool
+    /// per sensor (False = left out), None = all. actuator_force_limits: (min, max) box on
+    /// every actuator force, N, tension positive (None = none). max_iterations: outer
+    /// iterations (core default 40). max_time_s: wall-time cap of each inner
+    /// forward solve, s (core default 2).
+    #[new]
+    #[pyo3(signature = (model, force_points, sensor_sigma=5e-4, actuator_sigma=None, force_prior_sigma=None,
+                        force_model="free", max_force=None, sensor_mask=None, actuator_force_limits=None,
+                        max_iterations=None, max_time_s=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        model: &Bound<'_, PyModel>,
+        force_points: &Bound<'_, PyAny>,
+        sensor_sigma: f64,
+        actuator_sigma: Option<f64>,
+        force_prior_sigma: Option<f64>,
+        force_model: &str,
+        max_force: Option<f64>,
+        sensor_mask: Option<Vec<bool>>,
+        actuator_force_limits: Option<(f64, f64)>,
+        max_iterations: Option<usize>,
+        max_time_s: Option<f64>,
+    ) -> PyResult<Self> {
+        guard(|| {
+            let model = Arc::clone(&model.get().model);
+            let force_points = vector("force_points", force_points, None)?;
+            if force_points.is_empty() {
+                return Err(PyValueError::new_err(
+                    "force_points: expected at least one arc length (m), got shape (0,)",
+                ));
+            }
+            let ns = model.sensors.len();
+            if let Some(m) = &sensor_mask {
+                if m.len() != ns {
+                    return Err(PyValueError::new_err(format!(
+                        "sensor_mask: expected shape ({ns},) (one bool per sensor), got ({},)",
+                        m.len()
+                    )));
+                }
+            }
+            let mut settings = EstimatorSettings {
+                force_points,
+                sensor_sigma,
+                actuator_sigma,
+                force_prior_sigma,
+                force_model: ForceModel::parse(force_model).map_err(|e| map_error(py, e))?,
+                sensor_mask,
+                max_force,
+                actuator_force_limits,
+                ..Default::default()
+            };
+            if let Some(n) = max_iterations {
+                if n == 0 {
+                    return Err(PyValueError::new_err("max_iterations: must be >= 1, got 0"));
+                }
+                settings.max_iterations = n;
+            }
+            if let Some(t) = max_time_s {
+                if !(t.is_finite() && t > 0.0) {
+                    return Err(PyValueError::new_err(format!("max_time_s: must be a finite number > 0, got {t}")));
+                }
+                settings.forward.max_time_s = t;
+            }
+            let estimator = Estimator::new(&model, settings.clone()).map_err(|e| map_error(py, e))?;
+            let settings = Arc::new(estimator.settings().clone());
+            Ok(Self { model, settings, estimator: Mutex::new(estimator) })
+        })
+    }
+
+    /// Estimates shape and forces from measured length changes, m: actuator
+    /// lengths (n_actuators,) and sensor lengths (n_sensors,); masked sensors
+    /// may hold NaN. Starts from the zero-force solution of the measured
+    /// actuator lengths, or from `start` (an Estimate of an estimator of the
+    /// same model, force points, force model and actuator-sigma use). Raises ValueError on bad input or an
+    /// unobservable problem, ConvergenceError when it does not converge.
+    #[pyo3(signature = (actuator_lengths, sensor_lengths, start=None))]
+    fn estimate(
+        &self,
+        py: Python<'_>,
+        actuator_lengths: &Bound<'_, PyAny>,
+        sensor_lengths: &Bound<'_, PyAny>,
+        start: Option<Bound<'_, PyEstimate>>,
+    ) -> PyResult<PyEstimate> {
+        guard(|| {
+            let ya = measurements("actuator_lengths", actuator_lengths, self.model.actuators.len())?;
+            let ys = measurements("sensor_lengths", sensor_lengths, self.model.sensors.len())?;
+            let start_est = match &start {
+                Some(s) => {
+                    let s = s.get();
+                    if s.model.name != self.model.name
+                        || s.model.n_dof != self.model.n_dof
+                        || !same_parameters(&s.settings, &self.settings)
+                    {
+                        return Err(PyValueError::new_err(format!(
+                            "start: an estimate of model {:?} ({}) cannot start this estimator of model {:?} ({})",
+                            s.model.name,
+                            parameter_layout(&s.settings),
+                            self.model.name,
+                            parameter_layout(&self.settings)
+                        )));
+                    }
+                    Some(&s.estimate)
+                }
+                None => None,
+            };
+            let estimator = &self.estimator;
+            let t0 = Instant::now();
+            let outcome = py.detach(|| guard_core(|| lock(estimator).estimate(&ya, &ys, start_est)));
+            finish(py, outcome, &self.model, &self.settings, t0.elapsed().as_secs_f64())
+        })
+    }
+
+    /// Arc lengths of the force points, m, shape (k,).
+    #[getter]
+    fn force_points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.settings.force_points)
+    }
+
+    /// Sensor length-change standard deviation, m.
+    #[getter]
+    fn sensor_sigma(&self) -> f64 {
+        self.settings.sensor_sigma
+    }
+
+    /// Actuator length standard deviation, m, or None (exact).
+    #[getter]
+    fn actuator_sigma(&self) -> Option<f64> {
+        self.settings.actuator_sigma
+    }
+
+    /// Prior standard deviation per force component, N, or None.
+    #[getter]
+    fn force_prior_sigma(&self) -> Option<f64> {
+        self.settings.force_prior_sigma
+    }
+
+    /// "free" or "orthogonal".
+    #[getter]
+    fn force_model(&self) -> &'static str {
+        force_model_name(self.settings.force_model)
+    }
+
+    /// One bool per sensor (False = left out).
+    #[getter]
+    fn sensor_mask(&self) -> Vec<bool> {
+        match &self.settings.sensor_mask {
+            Some(m) => m.clone(),
+            None => vec![true; self.model.sensors.len()],
+        }
+    }
+
+    /// Bound on the norm of each force, N, or None.
+    #[getter]
+    fn max_force(&self) -> Option<f64> {
+        self.settings.max_force
+    }
+
+    /// (min, max) box on every actuator force, N, tension positive, or None.
+    #[getter]
+    fn actuator_force_limits(&self) -> Option<(f64, f64)> {
+        self.settings.actuator_force_limits
+    }
+
+    /// Outer iteration limit.
+    #[getter]
+    fn max_iterations(&self) -> usize {
+        self.settings.max_iterations
+    }
+
+    fn __repr__(&self) -> String {
+        let s = &self.settings;
+        format!(
+            "Estimator(model={:?}, force_points={:?}, sensor_sigma={}, actuator_sigma={:?}, \
+             force_prior_sigma={:?}, force_model={:?}, masked_sensors={}, max_force={:?}, \
+             actuator_force_limits={:?})",
+            self.model.name,
+            s.force_points,
+            s.sensor_sigma,
+            s.actuator_sigma,
+            s.force_prior_sigma,
+            force_model_name(s.force_model),
+            s.sensor_mask.as_ref().map_or(0, |m| m.iter().filter(|b| !**b).count()),
+            s.max_force,
+            s.actuator_force_limits
+        )
+    }
+}
+
+// ----------------------------------------------------------------- Tracker ----
+
+/// Streaming estimation: each sample warm-starts from the last good estimate;
+/// a failed sample raises and the next one starts again from the zero-force
+/// solution. Holds its own copy of the estimator (same model and settings).
+/// A warm sample may reuse the previous sample's reduced Jacobian (chord
+/// Gauss-Newton, see `Estimate.jacobian_fresh`); it is recomputed at least
+/// every `refresh_every` samples (0 = every sample).
+#[pyclass(module = "rdsr._core", name = "Tracker", frozen)]
+pub(crate) struct PyTracker {
+    model: Arc<gvs_core::Model>,
+    settings: Arc<EstimatorSettings>,
+    tracker: Mutex<Tracker>,
+}
+
+#[pymethods]
+impl PyTracker {
+    #[new]
+    #[pyo3(signature = (estimator, refresh_every=None))]
+    fn new(py: Python<'_>, estimator: &Bound<'_, PyEstimator>, refresh_every: Option<usize>) -> PyResult<Self> {
+        guard(|| {
+            let e = estimator.get();
+            let copy = Estimator::new(&e.model, (*e.settings).clone()).map_err(|err| map_error(py, err))?;
+            let mut tracker = Tracker::new(copy);
+            if let Some(n) = refresh_every {
+                tracker.refresh_every = n;
+            }
+            Ok(Self { model: Arc::clone(&e.model), settings: Arc::clone(&e.settings), tracker: Mutex::new(tracker) })
+        })
+    }
+
+    /// Samples between recomputations of the reduced Jacobian (0 = every sample).
+    #[getter]
+    fn refresh_every(&self) -> usize {
+        lock(&self.tracker).refresh_every
+    }
+
+    /// Estimates one sample of measured length changes, m (as Estimator.estimate).
+    fn update(
+        &self,
+        py: Python<'_>,
+        actuator_lengths: &Bound<'_, PyAny>,
+        sensor_lengths: &Bound<'_, PyAny>,
+    ) -> PyResult<PyEstimate> {
+        guard(|| {
+            let ya = measurements("actuator_lengths", actuator_lengths, self.model.actuators.len())?;
+            let ys = measurements("sensor_lengths", sensor_lengths, self.model.sensors.len())?;
+            let tracker = &self.tracker;
+            let t0 = Instant::now();
+            let outcome = py.detach(|| {
+                guard_core(|| {
+                    let mut t = lock(tracker);
+                    let r = t.update(&ya, &ys);
+                    if !matches!(&r, Ok(e) if e.converged) {
+                        // The core keeps an unconverged estimate as the next start; we raise
+                        // for it, so the next sample starts cold, as after any failure.
+                        t.reset();
+                    }
+                    r
+                })
+            });
+            // A panic may leave a half-updated last estimate behind.
+            let outcome = outcome.inspect_err(|_| lock(tracker).reset());
+            finish(py, outcome, &self.model, &self.settings, t0.elapsed().as_secs_f64())
+        })
+    }
+
+    /// Forgets the last estimate: the next sample starts from the zero-force solution.
+    fn reset(&self) {
+        lock(&self.tracker).reset();
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Tracker(model={:?}, force_points={:?})", self.model.name, self.settings.force_points)
+    }
+}
+
+// ---------------------------------------------------------------- Estimate ----
+
+/// The result of one estimation (always converged: a failure raises).
+#[pyclass(module = "rdsr._core", name = "Estimate", frozen)]
+pub(crate) struct PyEstimate {
+    model: Arc<gvs_core::Model>,
+    settings: Arc<EstimatorSettings>,
+    estimate: Estimate,
+    elapsed_s: f64,
+    solution: OnceLock<gvs_core::StaticSolution>,
+}
+
+impl PyEstimate {
+    fn static_solution(&self) -> &gvs_core::StaticSolution {
+        self.solution.get_or_init(|| {
+            let m = &self.model;
+            let e = &self.estimate;
+            let mut a = vec![0.0; m.actuators.len()];
+            let mut s = vec![0.0; m.sensors.len()];
+            actuator_lengths(m, &e.q, &mut a);
+            sensor_lengths(m, &e.q, &mut s);
+            gvs_core::StaticSolution {
+                q: e.q.clone(),
+                u: e.u.clone(),
+                actuator_lengths: a,
+                sensor_lengths: s,
+                report: e.forward_report,
+                gravity: m.gravity,
+                model_name: m.name.clone(),
+                model_n_dof: m.n_dof,
+            }
+        })
+    }
+}
+
+#[pymethods]
+impl PyEstimate {
+    /// Estimated forces at the force points, N, global frame, shape (k, 3).
+    #[getter]
+    fn forces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows3(py, &self.estimate.forces)
+    }
+
+    /// The same forces in the local (body) frame of each force point at the
+    /// estimated shape, N, shape (k, 3).
+    #[getter]
+    fn forces_local<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows3(py, &self.estimate.forces_local)
+    }
+
+    /// Linearised posterior covariance of the forces, N^2, global frame,
+    /// shape (3k, 3k) (rows 3i..3i+3 belong to force point i).
+    #[getter]
+    fn force_covariance<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix(py, &self.estimate.force_covariance)
+    }
+
+    /// Posterior standard deviations along each point's local axes, N, shape (k, 3).
+    #[getter]
+    fn force_std_local<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows3(py, &self.estimate.force_std_local)
+    }
+
+    /// Information from the measurements alone (without the prior) along each
+    /// point's local axes, N^-2, shape (k, 3).
+    #[getter]
+    fn information_local<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows3(py, &self.estimate.information_local)
+    }
+
+    /// With a prior: 1 - posterior variance / prior variance along each
+    /// point's local axes (1 = fully observed, 0 = prior only), shape (k, 3);
+    /// None without a prior.
+    #[getter]
+    fn observability<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.estimate.observability.as_ref().map(|o| rows3(py, o))
+    }
+
+    /// The estimated shape as a StaticSolution (q, u, actuator and sensor
+    /// length changes, positions(), frames(), tip_position).
+    #[getter]
+    fn solution(&self) -> PyStaticSolution {
+        PyStaticSolution { model: Arc::clone(&self.model), solution: self.static_solution().clone() }
+    }
+
+    /// Generalised coordinates of the estimated shape, shape (n_dof,).
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.estimate.q)
+    }
+
+    /// Estimated actuator forces, N, tension positive, shape (n_actuators,).
+    #[getter]
+    fn u<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.estimate.u)
+    }
+
+    /// Estimated actuator length errors, m, shape (n_actuators,) (zeros when
+    /// actuator_sigma is None).
+    #[getter]
+    fn actuator_length_errors<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.estimate.actuator_length_errors)
+    }
+
+    /// Sensor residuals y_s(q) - y_s^measured, m, shape (n_sensors,); NaN for
+    /// masked sensors.
+    #[getter]
+    fn sensor_residuals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.estimate.sensor_residuals)
+    }
+
+    /// Always True: an estimate that does not converge raises ConvergenceError.
+    #[getter]
+    fn converged(&self) -> bool {
+        self.estimate.converged
+    }
+
+    /// Outer (Levenberg-Marquardt) iterations.
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.estimate.iterations
+    }
+
+    /// Whether the covariance (and information, observability) come from the
+    /// reduced Jacobian of this sample: always for Estimator.estimate; a
+    /// Tracker may reuse the previous sample's.
+    #[getter]
+    fn jacobian_fresh(&self) -> bool {
+        self.estimate.jacobian_fresh
+    }
+
+    /// Final cost 1/2 |W r|^2 (dimensionless; r weighted by the sigmas, prior included).
+    #[getter]
+    fn cost(&self) -> f64 {
+        self.estimate.cost
+    }
+
+    /// Arc lengths of the force points, m, shape (k,).
+    #[getter]
+    fn force_points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.settings.force_points)
+    }
+
+    /// "free" or "orthogonal".
+    #[getter]
+    fn force_model(&self) -> &'static str {
+        force_model_name(self.settings.force_model)
+    }
+
+    /// Wall time of the estimate (core call, GIL released), s.
+    #[getter]
+    fn estimate_time_s(&self) -> f64 {
+        self.elapsed_s
+    }
+
+    /// Name of the model.
+    #[getter]
+    fn model_name(&self) -> String {
+        self.model.name.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        let f: Vec<String> =
+            self.estimate.forces.iter().map(|f| format!("[{:.4}, {:.4}, {:.4}]", f[0], f[1], f[2])).collect();
+        format!(
+            "Estimate(model={:?}, forces={} N, converged={}, iterations={}, cost={:.3e})",
+            self.model.name,
+            f.join(", "),
+            self.estimate.converged,
+            self.estimate.iterations,
+            self.estimate.cost
+        )
+    }
+}
