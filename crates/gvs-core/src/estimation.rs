@@ -167,7 +167,10 @@ impl Estimator {
             .iter()
             .map(|&x| {
                 model.locate(x).map_err(|_| {
-                    Error::arg("force_points", format!("{x} m lies outside the backbone [0, {}] m", model.length))
+                    Error::arg(
+                        "force_points",
+                        format!("{x} m lies outside the backbone [0, {}] m", crate::model::fmt_len(model.length)),
+                    )
                 })
             })
             .collect::<Result<Vec<_>>>()?;

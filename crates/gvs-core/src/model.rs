@@ -969,7 +969,7 @@ fn line_of_key(text: &str, key: &str) -> Option<usize> {
 }
 
 /// A length for messages: rounded to 1e-9 m so sums print without float noise.
-fn fmt_len(x: f64) -> f64 {
+pub(crate) fn fmt_len(x: f64) -> f64 {
     (x * 1e9).round() / 1e9
 }
 

@@ -58,7 +58,13 @@ impl StaticSolution {
         xs.iter()
             .map(|&x| {
                 let p = model.locate(x).map_err(|_| {
-                    Error::arg("X", format!("arc length {x} m lies outside the backbone [0, {}] m", model.length))
+                    Error::arg(
+                        "X",
+                        format!(
+                            "arc length {x} m lies outside the backbone [0, {}] m",
+                            crate::model::fmt_len(model.length)
+                        ),
+                    )
                 })?;
                 Ok(frame_at(model, &buf, &self.q, &p))
             })
@@ -138,7 +144,11 @@ impl Model {
                 PointLoad::at(self, l.at, l.force, l.moment).map_err(|_| {
                     Error::arg(
                         "loads",
-                        format!("load {i} at {} m lies outside the backbone [0, {}] m", l.at, self.length),
+                        format!(
+                            "load {i} at {} m lies outside the backbone [0, {}] m",
+                            l.at,
+                            crate::model::fmt_len(self.length)
+                        ),
                     )
                 })
             })
