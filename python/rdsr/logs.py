@@ -456,6 +456,12 @@ class LogReader:
         path: the file.
     """
 
+    @property
+    def bad_cells(self) -> dict[int, list[str]]:
+        """Cells a lenient reader (``bad_cells="nan"``) read as NaN, by row index from 0:
+        each a text naming the column, the cell and the line. Empty for strict readers."""
+        return getattr(self._source, "bad_cells", {})
+
     def __init__(self, source: _Source, chunk_rows: int) -> None:
         self._source = source
         self._chunk_rows = chunk_rows
@@ -574,8 +580,14 @@ class _CsvSource(_Source):
         actuators: str | None,
         sensors: str | None,
         chunk_rows: int,
+        bad_cells: str = "raise",
     ) -> None:
+        if bad_cells not in ("raise", "nan"):
+            raise ValueError(f"bad_cells: expected 'raise' or 'nan', got {bad_cells!r}")
         self.path = os.fspath(path)
+        self._lenient = bad_cells == "nan"
+        self.bad_cells: dict[int, list[str]] = {}
+        self._rows_done = 0
         self._block_rows = max(1, min(int(chunk_rows), 65536))
         self._f: IO[str] = open(self.path, encoding="utf-8", newline="")  # noqa: SIM115 (kept open)
         try:
@@ -653,10 +665,18 @@ class _CsvSource(_Source):
             if not cells:
                 continue  # a blank line holds no data
             if len(cells) != self._ncols:
-                raise LogError(
-                    f"{self.path}: line {line}: {len(cells)} cells, expected {self._ncols} "
-                    f"(columns {','.join(self._header)})"
+                if not self._lenient:
+                    raise LogError(
+                        f"{self.path}: line {line}: {len(cells)} cells, expected {self._ncols} "
+                        f"(columns {','.join(self._header)})"
+                    )
+                row = self._rows_done + len(rows)
+                self.bad_cells.setdefault(row, []).append(
+                    f"line {line} has {len(cells)} cells, expected {self._ncols}"
                 )
+                cells = (cells + [""] * self._ncols)[: self._ncols]
+                if not cells[self._t_col].strip():
+                    raise LogError(f"{self.path}: line {line}: a truncated row without its time")
             rows.append(cells)
             lines.append(line)
             if len(rows) == self._block_rows:
@@ -666,13 +686,15 @@ class _CsvSource(_Source):
             yield self._block(rows, lines)
 
     def _block(self, rows: list[list[str]], lines: list[int]) -> _Block:
+        first = self._rows_done
+        self._rows_done += len(rows)
         cells = itertools.chain.from_iterable(rows)
         try:  # fast path; the slow one finds the bad cell
             values = np.fromiter(
                 map(float, (c or "nan" for c in cells)), np.float64, count=len(rows) * self._ncols
             ).reshape(len(rows), self._ncols)
         except ValueError:
-            values = self._parse_slow(rows, lines)
+            values = self._parse_slow(rows, lines, first)
         path = self.path
         return _Block(
             values[:, self._t_col].copy(),
@@ -680,7 +702,9 @@ class _CsvSource(_Source):
             lambda i: f"{path}: line {lines[i]}",
         )
 
-    def _parse_slow(self, rows: list[list[str]], lines: list[int]) -> NDArray[np.float64]:
+    def _parse_slow(
+        self, rows: list[list[str]], lines: list[int], first: int
+    ) -> NDArray[np.float64]:
         out = np.empty((len(rows), self._ncols))
         for i, cells in enumerate(rows):
             for j, cell in enumerate(cells):
@@ -691,6 +715,13 @@ class _CsvSource(_Source):
                 try:
                     out[i, j] = float(s)
                 except ValueError:
+                    if self._lenient and j != self._t_col:
+                        out[i, j] = np.nan
+                        self.bad_cells.setdefault(first + i, []).append(
+                            f"column {self._header[j]!r}: {cell!r} is not a number "
+                            f"(line {lines[i]})"
+                        )
+                        continue
                     raise LogError(
                         f"{self.path}: line {lines[i]}, column {self._header[j]!r}: "
                         f"{cell!r} is not a number"
@@ -846,6 +877,7 @@ def read_csv(
     chunk_rows: int = 10_000,
     actuators: ActuatorKind | None = None,
     sensors: SensorKind | None = None,
+    bad_cells: Literal["raise", "nan"] = "raise",
 ) -> LogReader:
     """Reads a CSV log in chunks of ``chunk_rows`` rows.
 
@@ -855,13 +887,17 @@ def read_csv(
             and the actuator and sensor column names.
         chunk_rows: rows per chunk.
         actuators, sensors: override the file's declaration.
+        bad_cells: ``"raise"`` (default): a non-numeric data cell or a row with the wrong
+            number of cells is a :class:`LogError`; ``"nan"``: it is read as NaN (missing
+            cells too) and listed in :attr:`LogReader.bad_cells`, so batch estimation keeps
+            the row with its status. A bad time cell is always an error.
 
     Raises:
         LogError: on opening (declaration, robot, columns) or while iterating (cells,
             timestamps), naming the line and column.
     """
     chunk_rows = _chunk_rows(chunk_rows)
-    return LogReader(_CsvSource(path, robot, actuators, sensors, chunk_rows), chunk_rows)
+    return LogReader(_CsvSource(path, robot, actuators, sensors, chunk_rows, bad_cells), chunk_rows)
 
 
 # ------------------------------------------------------------------- MCAP ----

@@ -1,0 +1,279 @@
+"""Batch estimation over a whole log: every input row yields one output row.
+
+:func:`estimate_log` reads a CSV or MCAP log chunk by chunk (:mod:`rdsr.logs`),
+turns rod readings into length changes (the robot's nominal lengths) and sensor
+resistances into length changes (a :class:`rdsr.calibration.Calibration`), and
+estimates each row with a warm-started :class:`rdsr.Tracker`. A row with a
+missing actuator value is not estimated but kept, with its status; a row with
+missing sensor values is estimated without them (a tracker per set of missing
+sensors); a row whose estimate fails keeps its status message and the tracker
+starts again on the next row. Nothing is dropped or reordered.
+
+Output columns (CSV; the MCAP ``/rdsr/estimate`` channel carries the numeric
+ones), per force point ``p`` (``tip`` or the arc length in m):
+
+- ``fx_p, fy_p, fz_p``: force, N, global frame;
+- ``fxl_p, fyl_p, fzl_p``: the same force in the point's local frame, N;
+- ``sxl_p, syl_p, szl_p``: posterior standard deviation along the local axes, N;
+
+then ``tip_x, tip_y, tip_z`` (m, global), ``converged`` (1/0), ``iterations``,
+``cost`` and, in CSV only, ``status`` (``ok`` or the reason).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Callable, Union
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rdsr.calibration import Calibration
+from rdsr.estimation import Estimator, Tracker
+from rdsr.logs import LogData, McapLogWriter, read_log
+from rdsr.model import Model
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+__all__ = ["BatchSummary", "estimate_log", "output_fields", "point_label"]
+
+
+def point_label(at: float | str, model: Model) -> str:
+    """Column label of a force point: ``tip`` or its arc length in m (``0.16``)."""
+    if isinstance(at, str):
+        return at
+    if abs(float(at) - model.length) < 1e-12:
+        return "tip"
+    return f"{float(at):g}"
+
+
+def output_fields(labels: Sequence[str]) -> list[str]:
+    """Numeric output fields for force points with the given labels."""
+    fields: list[str] = []
+    for p in labels:
+        fields += [f"fx_{p}", f"fy_{p}", f"fz_{p}"]
+        fields += [f"fxl_{p}", f"fyl_{p}", f"fzl_{p}"]
+        fields += [f"sxl_{p}", f"syl_{p}", f"szl_{p}"]
+    return [*fields, "tip_x", "tip_y", "tip_z", "converged", "iterations", "cost"]
+
+
+@dataclass(frozen=True)
+class BatchSummary:
+    """What :func:`estimate_log` did.
+
+    Attributes:
+        rows: input rows = output rows.
+        failures: rows without an estimate (missing actuator values, failed solves).
+        seconds: wall time of the whole run, s.
+        rows_per_second: ``rows / seconds``.
+        force_rmse: RMS of the force error over rows with truth and estimate, N
+            (all points and components), or ``None`` without truth columns.
+        truth_rows: rows that entered ``force_rmse``.
+    """
+
+    rows: int
+    failures: int
+    seconds: float
+    rows_per_second: float
+    force_rmse: float | None
+    truth_rows: int
+
+    def __str__(self) -> str:
+        rmse = "n/a (no truth columns)" if self.force_rmse is None else f"{self.force_rmse:.4f} N"
+        return (
+            f"rows {self.rows}, failures {self.failures}, {self.seconds:.2f} s "
+            f"({self.rows_per_second:.0f} rows/s), force RMSE {rmse} over {self.truth_rows} rows"
+        )
+
+
+class _Output:
+    """CSV or MCAP output of estimate rows."""
+
+    def __init__(self, path: PathLike, fields: list[str], schema: Any) -> None:
+        self.fields = fields
+        self.mcap = os.fspath(path).endswith(".mcap")
+        if self.mcap:
+            self._w: Any = McapLogWriter(path, schema, estimate_fields=fields)
+        else:
+            self._f = open(path, "w", newline="")  # noqa: SIM115 (closed in close())
+            self._w = csv.writer(self._f)
+            self._w.writerow(["t", *fields, "status"])
+
+    def write(self, chunk: LogData, rows: list[tuple[float, dict[str, float], str]]) -> None:
+        if self.mcap:
+            self._w.write(chunk)
+            for t, values, _ in rows:
+                self._w.write_estimate(t, values)
+        else:
+            for t, values, status in rows:
+                self._w.writerow([repr(t), *(repr(float(values[f])) for f in self.fields), status])
+
+    def close(self) -> None:
+        if self.mcap:
+            self._w.close()
+        else:
+            self._f.close()
+
+
+def estimate_log(
+    model: Model,
+    log: PathLike,
+    out: PathLike,
+    *,
+    calibration: Calibration | None = None,
+    force_points: Sequence[float | str] = ("tip",),
+    sensor_sigma: float = 5e-4,
+    actuator_sigma: float | None = None,
+    force_prior_sigma: float | None = None,
+    force_model: str = "free",
+    chunk_rows: int = 1000,
+    actuators: str | None = None,
+    sensors: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> BatchSummary:
+    """Estimates every row of a log and writes one output row per input row.
+
+    Args:
+        model: the robot.
+        log: input log, ``.csv`` or ``.mcap`` (:func:`rdsr.logs.read_log`).
+        out: output file, ``.csv`` or ``.mcap`` (then the input rows are copied too).
+        calibration: resistance-to-length calibration; needed for resistance logs.
+        force_points: arc lengths in m or ``"tip"``.
+        sensor_sigma, actuator_sigma, force_prior_sigma, force_model: as for
+            :class:`rdsr.Estimator`.
+        chunk_rows: rows read at a time (memory bound for logs larger than memory).
+        actuators, sensors: override the log's declared column kinds.
+        progress: called as ``progress(rows_done, failures)`` after every chunk.
+
+    Returns:
+        The :class:`BatchSummary`.
+    """
+    t0 = time.perf_counter()
+    labels = [point_label(p, model) for p in force_points]
+    fields = output_fields(labels)
+    settings = {
+        "force_points": tuple(force_points),
+        "sensor_sigma": sensor_sigma,
+        "actuator_sigma": actuator_sigma,
+        "force_prior_sigma": force_prior_sigma,
+        "force_model": force_model,
+    }
+    trackers: dict[tuple[int, ...], Tracker] = {}
+
+    def tracker_for(missing: tuple[int, ...]) -> Tracker:
+        if missing not in trackers:
+            mask = None
+            if missing:
+                mask = np.ones(len(model.sensor_names), dtype=bool)
+                mask[list(missing)] = False
+            trackers[missing] = Tracker(Estimator(model, sensor_mask=mask, **settings))
+        return trackers[missing]
+
+    rows = failures = truth_rows = 0
+    sq_err = 0.0
+    n_err = 0
+    lenient = {"bad_cells": "nan"} if os.fspath(log).endswith(".csv") else {}
+    reader = read_log(
+        log, model, chunk_rows=chunk_rows, actuators=actuators, sensors=sensors, **lenient
+    )
+    row0 = 0
+    output: _Output | None = None
+    try:
+        for chunk in reader:
+            if output is None:
+                output = _Output(out, fields, chunk.schema)
+            ya_all = chunk.actuator_length_changes(model)
+            ys_all = chunk.sensor_length_changes(calibration)
+            truth = _truth(chunk, labels)
+            out_rows: list[tuple[float, dict[str, float], str]] = []
+            for i in range(len(chunk)):
+                values = dict.fromkeys(fields, math.nan)
+                values["converged"] = 0.0
+                values["iterations"] = 0.0
+                ya, ys = ya_all[i], ys_all[i]
+                bad_a = [model.actuator_names[k] for k in np.flatnonzero(~np.isfinite(ya))]
+                missing = tuple(int(k) for k in np.flatnonzero(~np.isfinite(ys)))
+                corrupt = reader.bad_cells.get(row0 + i)
+                if bad_a:
+                    status = "not estimated: missing actuator values " + ",".join(bad_a)
+                elif len(missing) == len(ys):
+                    status = "not estimated: no sensor value"
+                else:
+                    try:
+                        e = tracker_for(missing).update(ya, np.where(np.isfinite(ys), ys, 0.0))
+                        _fill(values, e, labels)
+                        status = (
+                            "ok"
+                            if not missing
+                            else "ok without sensors "
+                            + ",".join(model.sensor_names[k] for k in missing)
+                        )
+                    except (ValueError, RuntimeError) as err:
+                        status = f"failed: {type(err).__name__}: {err}".replace("\n", " ")
+                if corrupt:
+                    status += " [corrupt row: " + "; ".join(corrupt) + "]"
+                if not status.startswith("ok"):
+                    failures += 1
+                elif truth is not None and np.all(np.isfinite(truth[i])):
+                    est = np.array([[values[f"f{c}_{p}"] for c in "xyz"] for p in labels])
+                    sq_err += float(np.sum((est - truth[i]) ** 2))
+                    n_err += est.size
+                    truth_rows += 1
+                out_rows.append((float(chunk.t[i]), values, status))
+            output.write(chunk, out_rows)
+            rows += len(chunk)
+            row0 += len(chunk)
+            if progress is not None:
+                progress(rows, failures)
+    finally:
+        reader.close()
+        if output is not None:
+            output.close()
+    if output is None:
+        # An empty log still gets its (empty) output file.
+        _Output(out, fields, reader.schema).close()
+    seconds = time.perf_counter() - t0
+    rmse = math.sqrt(sq_err / n_err) if n_err else None
+    rate = rows / seconds if seconds > 0 else 0.0
+    return BatchSummary(rows, failures, seconds, rate, rmse, truth_rows)
+
+
+def _truth(chunk: LogData, labels: list[str]) -> NDArray[np.float64] | None:
+    """Truth forces (n, k, 3) for the estimated points, or None if the log has none."""
+    if chunk.forces is None:
+        return None
+    points = list(chunk.schema.force_points)
+    if not all(p in points for p in labels):
+        return None
+    idx = [points.index(p) for p in labels]
+    return np.asarray(chunk.forces)[:, idx, :]
+
+
+def _fill(values: dict[str, float], e: Any, labels: list[str]) -> None:
+    for k, p in enumerate(labels):
+        for c, axis in enumerate("xyz"):
+            values[f"f{axis}_{p}"] = float(e.forces[k][c])
+            values[f"f{axis}l_{p}"] = float(e.forces_local[k][c])
+            values[f"s{axis}l_{p}"] = float(e.force_std_local[k][c])
+    tip = e.solution.tip_position
+    values["tip_x"], values["tip_y"], values["tip_z"] = (float(v) for v in tip)
+    values["converged"] = 1.0 if e.converged else 0.0
+    values["iterations"] = float(e.iterations)
+    values["cost"] = float(e.cost)
+
+
+def print_progress(total: int | None = None) -> Callable[[int, int], None]:
+    """A progress callback printing ``rows [/ total], failures`` on one stderr line."""
+
+    def report(done: int, failures: int) -> None:
+        of = f"/{total}" if total else ""
+        sys.stderr.write(f"\r  {done}{of} rows, {failures} failures")
+        sys.stderr.flush()
+
+    return report

@@ -1,0 +1,108 @@
+"""Batch estimation over logs (rdsr.batch): every input row yields an output row.
+
+Synthetic logs of the paper robot: rods moving slowly around S7 with a tip force,
+sensor resistances from the paper's calibration table (R0 = 100 ohm assumed), so
+the reference is the simulated force itself.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rdsr
+from rdsr.batch import estimate_log
+from rdsr.calibration import Calibration
+from rdsr.logs import LogData, LogSchema, read_mcap_estimates, write_csv, write_mcap
+
+S7 = np.array([0.15, 0.163, 0.163, 0.319, 0.313, 0.319])
+
+
+def _synthetic(model: rdsr.Model, n: int) -> tuple[LogData, Calibration]:
+    cal = Calibration.from_model(model, r0=100.0)
+    rods = np.empty((n, 6))
+    res = np.empty((n, 18))
+    forces = np.empty((n, 1, 3))
+    start = None
+    for i in range(n):
+        rods[i] = S7 + 2e-4 * np.sin(0.3 * i) * np.array([1, -1, 0, 0.5, 0, -0.5])
+        f = np.array([0.3, -0.8 + 0.05 * i, 1.0])
+        sol = model.solve(
+            model.actuation_from_rod_lengths(rods[i]),
+            loads=[rdsr.PointForce("tip", f)],
+            start=start,
+        )
+        start = sol
+        res[i] = cal.inverse(sol.sensor_lengths)
+        forces[i, 0] = f
+    schema = LogSchema.from_robot(model, "absolute", "resistance", force_points=("tip",))
+    return LogData(schema, np.arange(n) * 0.01, rods, res, forces), cal
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_batch_recovers_the_simulated_forces(tmp_path: Path) -> None:
+    model = rdsr.Model.paper()
+    data, cal = _synthetic(model, 12)
+    log = tmp_path / "log.csv"
+    write_csv(log, data)
+    out = tmp_path / "est.csv"
+    summary = estimate_log(model, log, out, calibration=cal)
+    rows = _rows(out)
+    assert summary.rows == len(rows) == 12
+    assert summary.failures == 0
+    est = np.array([[float(r[f"f{c}_tip"]) for c in "xyz"] for r in rows])
+    assert np.max(np.abs(est - data.forces[:, 0, :])) < 1e-5
+    assert summary.force_rmse is not None and summary.force_rmse < 1e-5
+    assert [r["status"] for r in rows] == ["ok"] * 12
+    assert np.allclose([float(r["t"]) for r in rows], data.t, atol=0, rtol=0)
+    # MCAP in, MCAP out: the same estimates on the /rdsr/estimate channel.
+    pytest.importorskip("mcap")
+    mlog = tmp_path / "log.mcap"
+    write_mcap(mlog, data)
+    mout = tmp_path / "est.mcap"
+    s2 = estimate_log(model, mlog, mout, calibration=cal)
+    back = read_mcap_estimates(mout)
+    assert s2.rows == 12 and back.values.shape[0] == 12
+    assert np.max(np.abs(back["fz_tip"] - est[:, 2])) < 1e-9
+
+
+def test_nan_missing_and_corrupt_rows_are_kept_with_their_status(tmp_path: Path) -> None:
+    model = rdsr.Model.paper()
+    data, cal = _synthetic(model, 12)
+    log = tmp_path / "log.csv"
+    write_csv(log, data)
+    lines = log.read_text().splitlines()
+    header_at = next(i for i, ln in enumerate(lines) if ln.startswith("t,"))
+    header = lines[header_at].split(",")
+
+    def edit(row: int, column: str, text: str) -> None:
+        cells = lines[header_at + 1 + row].split(",")
+        cells[header.index(column)] = text
+        lines[header_at + 1 + row] = ",".join(cells)
+
+    edit(3, "rod2", "")  # a missing actuator value
+    edit(5, "S4", "nan")  # a missing sensor value
+    edit(8, "S7", "abc")  # a corrupt cell
+    lines[header_at + 1 + 10] = ",".join(lines[header_at + 1 + 10].split(",")[:-5])  # truncated
+    log.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "est.csv"
+    summary = estimate_log(model, log, out, calibration=cal)
+    rows = _rows(out)
+    assert summary.rows == len(rows) == 12
+    status = [r["status"] for r in rows]
+    assert status[3] == "not estimated: missing actuator values rod2"
+    assert np.isnan(float(rows[3]["fx_tip"]))
+    assert status[5] == "ok without sensors S4"
+    assert status[8].startswith("ok without sensors S7 [corrupt row: column 'S7': 'abc'")
+    assert "cells, expected" in status[10]
+    assert summary.failures == 1
+    for i in (5, 8):
+        est = np.array([float(rows[i][f"f{c}_tip"]) for c in "xyz"])
+        assert np.max(np.abs(est - data.forces[i, 0])) < 1e-5, (i, status[i])
