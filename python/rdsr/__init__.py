@@ -14,26 +14,35 @@ a name says otherwise (``forces_local``: the local frame of the force point).
 >>> est = rdsr.Estimator(model, force_points=("tip",))
 >>> e = est.estimate(sol.actuator_lengths, sol.sensor_lengths)
 >>> e.forces                                                  # N, global, (1, 3)  # doctest: +SKIP
+>>> s = model.sensitivity(sol, at="tip", variant="exact", frame="local")
+>>> s.eigenvalues, s.axes, s.lambda_tangent                   # m^2/N^2, (3, 3)  # doctest: +SKIP
+
+Plots (matplotlib, Agg backend, PNG files) are in :mod:`rdsr.plots`, imported
+on demand.
 """
 
 from __future__ import annotations
 
 from rdsr import study
-from rdsr._core import ConvergenceError, Estimate, RobotFileError, StaticSolution
+from rdsr._core import ConvergenceError, Estimate, RobotFileError, Sensitivity, StaticSolution
 from rdsr._core import __version__ as _core_version
 from rdsr.estimation import Estimator, Tracker
-from rdsr.model import Model, PointForce
+from rdsr.model import FRAMES, VARIANTS, Model, PointForce, TipCommand
 
 __version__ = _core_version
 
 __all__ = [
+    "FRAMES",
+    "VARIANTS",
     "ConvergenceError",
     "Estimate",
     "Estimator",
     "Model",
     "PointForce",
     "RobotFileError",
+    "Sensitivity",
     "StaticSolution",
+    "TipCommand",
     "Tracker",
     "__version__",
     "study",

@@ -6,7 +6,7 @@ are global unless a name or doc says otherwise.
 
 from collections.abc import Sequence
 from os import PathLike
-from typing import Literal, final
+from typing import Any, Literal, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +35,9 @@ class ConvergenceError(RuntimeError):
     """Last iterate of the actuator forces, N, shape (n_actuators,)."""
     estimate: Estimate
     """Only when an estimator's outer iteration hit its limit: the unconverged estimate."""
+    command: Any
+    """Only from ``rdsr.Model.rod_commands_for_tip(strict=True)``: the nearest
+    command reached (an ``rdsr.model.TipCommand``)."""
 
 @final
 class StaticSolution:
@@ -73,6 +76,13 @@ class StaticSolution:
     @property
     def model_name(self) -> str:
         """Name of the model the solution belongs to."""
+    @property
+    def loads(self) -> list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]:
+        """The point loads it was solved with: (at_m, force (3,) N, moment (3,) N m), global.
+        For an estimate's solution: the estimated forces at the force points."""
+    @property
+    def actuation(self) -> NDArray[np.float64]:
+        """The actuation it was solved with, shape (n_actuators,): m (length) or N (force)."""
     def positions(self, X: ArrayLike) -> NDArray[np.float64]:
         """Backbone positions, m, global, at arc lengths ``X`` (m, shape (k,)); shape (k, 3)."""
     def frames(self, X: ArrayLike) -> NDArray[np.float64]:
@@ -123,6 +133,120 @@ class Model:
         max_time_s: float | None = None,
     ) -> StaticSolution:
         """Forward statics; loads are (at_m, force (3,) N, moment (3,) N m), global."""
+    @property
+    def links(self) -> list[tuple[str, str, float, float]]:
+        """(name, "soft" or "rigid", start m, length m) per link, in chain order."""
+    @property
+    def actuator_spans(self) -> NDArray[np.float64]:
+        """Start and end arc lengths of the actuators, m, shape (n_actuators, 2)."""
+    @property
+    def sensor_spans(self) -> NDArray[np.float64]:
+        """Start and end arc lengths of the sensor pieces, m, shape (n_sensors, 2)."""
+    def actuator_offsets(self, index: int, X: ArrayLike) -> NDArray[np.float64]:
+        """Local offsets d(X), m, body frame, at arc lengths X (m, (k,)); shape (k, 3)."""
+    def sensor_offsets(self, index: int, X: ArrayLike) -> NDArray[np.float64]:
+        """Local offsets d(X), m, body frame, at arc lengths X (m, (k,)); shape (k, 3)."""
+    def sensitivities(
+        self,
+        solution: StaticSolution,
+        at: ArrayLike,
+        variant: str,
+        frame: str,
+    ) -> list[Sensitivity]:
+        """Ellipsoids at arc lengths ``at`` (m, (k,)); variant "paper"/"locked"/"exact",
+        frame "local"/"global"; the solution's own loads and gravity are used."""
+    def strain_sensitivity(
+        self, solution: StaticSolution, at: float, force: ArrayLike, frame: str
+    ) -> float:
+        """dS (M12), m, of adding ``force`` (N, (3,), in ``frame``) at ``at`` (m)."""
+    def sweep_direction(
+        self,
+        solution: StaticSolution,
+        at: float,
+        e1: ArrayLike,
+        e2: ArrayLike,
+        magnitude: float,
+        n: int,
+        frame: str,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int]:
+        """(angles rad (n,), forces N (n, 3), dS m (n,), iterations)."""
+    def sweep_magnitude(
+        self,
+        solution: StaticSolution,
+        at: float,
+        direction: ArrayLike,
+        max_force: float,
+        n: int,
+        frame: str,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int]:
+        """(magnitudes N (n,), forces N (n, 3), dS m (n,), iterations)."""
+    def command_for_position(
+        self,
+        at: float,
+        target: ArrayLike,
+        loads: Sequence[tuple[float, ArrayLike, ArrayLike]],
+        gravity: ArrayLike | None = None,
+        start: ArrayLike | None = None,
+        tolerance: float | None = None,
+        max_iterations: int | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int, bool]:
+        """(actuation (n_actuators,), reached position m (3,), error m, iterations, converged)."""
+
+@final
+class Sensitivity:
+    """The sensitivity ellipsoid S = Jh^T Jh at one body point (METHOD.md section 6).
+
+    Arrays are in ``frame`` ("local": the point's body frame, x = tangent; "global").
+    """
+
+    @property
+    def jacobian(self) -> NDArray[np.float64]:
+        """Jh, m/N, shape (n_sensors, 3)."""
+    @property
+    def matrix(self) -> NDArray[np.float64]:
+        """S = Jh^T Jh, m^2/N^2, shape (3, 3)."""
+    @property
+    def eigenvalues(self) -> NDArray[np.float64]:
+        """lambda_1 <= lambda_2 <= lambda_3, m^2/N^2, shape (3,)."""
+    @property
+    def semi_axes(self) -> NDArray[np.float64]:
+        """sqrt(lambda_i), m/N, shape (3,)."""
+    @property
+    def axes(self) -> NDArray[np.float64]:
+        """Unit eigenvectors nu_i as columns, shape (3, 3)."""
+    @property
+    def lambda_tangent(self) -> float:
+        """lambda_xl = t^T S t along the backbone tangent, m^2/N^2."""
+    @property
+    def tangent_percent(self) -> float:
+        """100 |lambda_xl - lambda_1| / lambda_1, %."""
+    @property
+    def paper_m(self) -> NDArray[np.float64] | None:
+        """The paper's M = S^-1, N^2/m^2, shape (3, 3); None if S is singular."""
+    @property
+    def variant(self) -> Literal["paper", "locked", "exact"]: ...
+    @property
+    def frame(self) -> Literal["local", "global"]: ...
+    @property
+    def at(self) -> float:
+        """Arc length of the point, m."""
+    @property
+    def rotation(self) -> NDArray[np.float64]:
+        """Body rotation of the point (columns: local axes, global), shape (3, 3)."""
+    @property
+    def position(self) -> NDArray[np.float64]:
+        """Position of the point, m, global, shape (3,)."""
+    @property
+    def tangent(self) -> NDArray[np.float64]:
+        """Unit backbone tangent in ``frame``, shape (3,)."""
+    def along(self, direction: ArrayLike) -> float:
+        """e^T S e along the unit vector of ``direction`` (in ``frame``), m^2/N^2."""
+    def angle_to_axis(self, direction: ArrayLike, i: int) -> float:
+        """Angle (rad, [0, pi/2]) between ``direction`` and nu_i (i = 0, 1, 2)."""
+    def tangent_axis_angles(self) -> NDArray[np.float64]:
+        """Angles (rad) between the tangent and nu_1, nu_2, nu_3, shape (3,)."""
+    def in_frame(self, frame: str) -> Sensitivity:
+        """The same ellipsoid in ``frame`` ("local" or "global")."""
 
 @final
 class Estimate:

@@ -3,6 +3,11 @@
     rdsr demo
     rdsr simulate --robot FILE --rod-lengths a,b,c,... [--tip-force fx,fy,fz] [--json]
     rdsr noise-study [--trials N] [--seed S] [--json]
+    rdsr sensitivity (--config NAME | --rod-lengths a,b,...) [--at X,...] [--variant V]
+                     [--frame F] [--tip-force fx,fy,fz] [--robot FILE] [--json]
+    rdsr plot (--config NAME | --rod-lengths a,b,...) --output FILE.png [--at X,...]
+              [--variant V] [--scale K] [--tip-force fx,fy,fz] [--robot FILE]
+    rdsr reproduce [--output-dir DIR] [--no-figures]
 
 Exit status: 0 on success, 1 when a solve did not converge, 2 on bad input
 (arguments or robot file).
@@ -12,13 +17,24 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from collections.abc import Sequence
 
 import numpy as np
 
-from rdsr import ConvergenceError, Model, PointForce, RobotFileError, StaticSolution, study
+from rdsr import (
+    FRAMES,
+    VARIANTS,
+    ConvergenceError,
+    Model,
+    PointForce,
+    RobotFileError,
+    StaticSolution,
+    study,
+)
+from rdsr.model import ArcLength
 from rdsr.paper import CONFIGURATIONS
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
@@ -143,6 +159,151 @@ def _noise_study(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _points(text: str) -> list[ArcLength]:
+    out: list[ArcLength] = []
+    for v in text.split(","):
+        v = v.strip()
+        if not v:
+            continue
+        if v == "tip":
+            out.append("tip")
+            continue
+        try:
+            out.append(float(v))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected comma-separated arc lengths in m or 'tip', got {text!r}"
+            ) from None
+    return out
+
+
+def _configured_solution(args: argparse.Namespace) -> tuple[Model, StaticSolution, str]:
+    """The model and solution of --robot/--config/--rod-lengths/--tip-force, and a label."""
+    model = Model.from_toml(args.robot) if args.robot else Model.paper()
+    if args.config is not None:
+        if args.config not in CONFIGURATIONS:
+            raise ValueError(
+                f"--config: expected one of {', '.join(CONFIGURATIONS)}, got {args.config!r}"
+            )
+        rods = CONFIGURATIONS[args.config]
+        label = args.config
+    else:
+        rods = tuple(args.rod_lengths)
+        label = "rods " + " ".join(f"{v:g}" for v in rods) + " m"
+    loads = [PointForce("tip", args.tip_force)] if args.tip_force is not None else []
+    sol = model.solve(model.actuation_from_rod_lengths(rods), loads)
+    if loads:
+        label += f", tip force {list(args.tip_force)} N"
+    return model, sol, label
+
+
+def _sensitivity(args: argparse.Namespace) -> int:
+    model, sol, label = _configured_solution(args)
+    variants = list(VARIANTS) if args.variant == "all" else [args.variant]
+    result = []
+    for v in variants:
+        for s in model.sensitivities(sol, args.at, v, args.frame):
+            result.append(s)
+    if args.json:
+        out = {
+            "robot": model.name,
+            "configuration": label,
+            "tip_position_m": sol.tip_position.tolist(),
+            "ellipsoids": [
+                {
+                    "variant": s.variant,
+                    "frame": s.frame,
+                    "at_m": s.at,
+                    "position_m": s.position.tolist(),
+                    "eigenvalues_m2_per_N2": s.eigenvalues.tolist(),
+                    "axes_columns": s.axes.tolist(),
+                    "matrix_m2_per_N2": s.matrix.tolist(),
+                    "lambda_tangent_m2_per_N2": s.lambda_tangent,
+                    "tangent_percent": s.tangent_percent,
+                    "tangent_axis_angles_deg": np.degrees(s.tangent_axis_angles()).tolist(),
+                    "paper_m_N2_per_m2": None if s.paper_m is None else s.paper_m.tolist(),
+                }
+                for s in result
+            ],
+        }
+        json.dump(out, sys.stdout, indent=2)
+        print()
+        return EXIT_OK
+    tip = sol.tip_position * 1e3
+    print(f"robot: {model.name} ({model.n_dof} DOF), {label}")
+    print(f"tip position [mm]: {tip[0]:.3f} {tip[1]:.3f} {tip[2]:.3f}")
+    print(
+        "Sensitivity ellipsoid S = Jh^T Jh (METHOD.md section 6); eigenvalues in mm^2/N^2 "
+        "(sqrt: mm of sensor-length change per N),"
+    )
+    print(f"axes nu_1 nu_2 nu_3 as columns, {args.frame} frame [x y z].")
+    for s in result:
+        e = s.eigenvalues * 1e6
+        a = np.degrees(s.tangent_axis_angles())
+        print(f"\n{s.variant} at X = {s.at * 1e3:.1f} mm:")
+        print(f"  lambda_1..3 [mm^2/N^2]: {e[0]:10.4f} {e[1]:10.4f} {e[2]:10.4f}")
+        print(
+            f"  sqrt [mm/N]:            {math.sqrt(e[0]):10.4f} {math.sqrt(e[1]):10.4f} "
+            f"{math.sqrt(e[2]):10.4f}"
+        )
+        for i in range(3):
+            nu = " ".join(f"{c:8.4f}" for c in s.axes[:, i])
+            print(f"  nu_{i + 1}: [{nu}]   angle to tangent {a[i]:5.1f} deg")
+        print(
+            f"  lambda_xl (tangent) {s.lambda_tangent * 1e6:.4f} mm^2/N^2, "
+            f"percentage change {s.tangent_percent:.1f} %"
+        )
+        if s.paper_m is not None:
+            m = np.sort(np.linalg.eigvalsh(s.paper_m)) * 1e-6
+            print(f"  paper's M = S^-1 eigenvalues [N^2/mm^2]: {m[0]:.5f} {m[1]:.5f} {m[2]:.5f}")
+    return EXIT_OK
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from rdsr import plots
+
+    model, sol, label = _configured_solution(args)
+    if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
+        raise ValueError(f"--scale: expected a number > 0 (N), got {args.scale}")
+    path = plots.plot_shape(
+        model, sol, args.output, args.at, args.variant, scale=args.scale, title=label
+    )
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from rdsr.reproduce import write_report
+
+    t0 = time.perf_counter()
+    path = write_report(args.output_dir, write_figures=not args.no_figures)
+    print(path.read_text(encoding="utf-8"))
+    print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
+    return EXIT_OK
+
+
+def _add_configuration(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--config", metavar="NAME", help="paper configuration S1..S7")
+    which.add_argument(
+        "--rod-lengths",
+        type=_floats,
+        metavar="a,b,c,...",
+        help="absolute actuator readings, m, one per actuator",
+    )
+    p.add_argument(
+        "--tip-force", type=_floats, metavar="fx,fy,fz", help="tip force, N, global frame"
+    )
+    p.add_argument(
+        "--at",
+        type=_points,
+        default=["tip"],
+        metavar="X,...",
+        help="body points: arc lengths in m or 'tip' (default tip)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``rdsr`` command."""
     parser = argparse.ArgumentParser(
@@ -181,6 +342,47 @@ def build_parser() -> argparse.ArgumentParser:
     noise.add_argument("--seed", type=int, default=0, help="numpy default_rng seed (default 0)")
     noise.add_argument("--json", action="store_true", help="print the rows as JSON (SI units)")
     noise.set_defaults(func=_noise_study)
+    sens = sub.add_parser(
+        "sensitivity", help="sensitivity ellipsoid(s) of a configuration (METHOD.md section 6)"
+    )
+    _add_configuration(sens)
+    sens.add_argument(
+        "--variant",
+        choices=[*VARIANTS, "all"],
+        default="exact",
+        help="linearisation (default exact; 'all' prints the three)",
+    )
+    sens.add_argument("--frame", choices=FRAMES, default="local", help="frame (default local)")
+    sens.add_argument("--json", action="store_true", help="print the result as JSON (SI units)")
+    sens.set_defaults(func=_sensitivity)
+    plot = sub.add_parser(
+        "plot", help="PNG of the 3-D shape with sensitivity ellipsoids at the given points"
+    )
+    _add_configuration(plot)
+    plot.add_argument("--output", "-o", required=True, metavar="FILE.png", help="PNG file")
+    plot.add_argument(
+        "--variant", choices=VARIANTS, default="exact", help="ellipsoid variant (default exact)"
+    )
+    plot.add_argument(
+        "--scale",
+        type=float,
+        default=None,
+        metavar="K",
+        help="draw semi-axes as K N x sqrt(lambda) (default: chosen, stated in the legend)",
+    )
+    plot.set_defaults(func=_plot)
+    rep = sub.add_parser(
+        "reproduce",
+        help="the paper's Table II, tangential study and S4/S5 check, with figures",
+    )
+    rep.add_argument(
+        "--output-dir",
+        default="docs",
+        metavar="DIR",
+        help="writes DIR/reproduction.md and DIR/figures/*.png (default docs)",
+    )
+    rep.add_argument("--no-figures", action="store_true", help="skip the figures")
+    rep.set_defaults(func=_reproduce)
     return parser
 
 

@@ -4,6 +4,11 @@ A thin layer: it resolves ``"tip"`` to an arc length, turns :class:`PointForce`
 objects into the ``(at_m, force, moment)`` tuples ``rdsr._core`` takes, and
 forwards everything else. Shapes and finiteness are checked again in the core,
 which raises ``ValueError`` naming the argument and the expected shape.
+
+Besides forward statics (:meth:`Model.solve`) the model offers the sensitivity
+analysis of METHOD.md section 6 (:meth:`Model.sensitivity`,
+:meth:`Model.strain_sensitivity`) and inverse statics
+(:meth:`Model.rod_commands_for_tip`).
 """
 
 from __future__ import annotations
@@ -13,17 +18,55 @@ import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from importlib import resources
-from typing import Literal, Union
+from typing import Literal, NamedTuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rdsr import _core
+from rdsr._core import ConvergenceError, Sensitivity, StaticSolution
 
 #: File name of the bundled robot of the paper (Wang, Feliu-Talegon et al., T-RO 2026).
 PAPER_ROBOT = "rdsr_2module.toml"
 
 ArcLength = Union[float, Literal["tip"]]
+
+#: Linearisations of the sensitivity ellipsoid (METHOD.md section 6): the
+#: paper's (M11, actuator forces fixed), actuators locked at their lengths, and
+#: the exact derivative of the forward problem.
+VARIANTS: tuple[str, ...] = ("paper", "locked", "exact")
+#: Frames of forces and ellipsoids: the point's body frame (x = backbone tangent) or global.
+FRAMES: tuple[str, ...] = ("local", "global")
+
+Variant = Literal["paper", "locked", "exact"]
+FrameName = Literal["local", "global"]
+
+
+def _name(argument: str, value: object, allowed: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``allowed``; else ValueError naming ``argument`` and choices."""
+    if not isinstance(value, str) or value not in allowed:
+        choices = ", ".join(repr(a) for a in allowed)
+        raise ValueError(f"{argument}: expected one of {choices}, got {value!r}")
+    return value
+
+
+class TipCommand(NamedTuple):
+    """Rod commands for a tip position (:meth:`Model.rod_commands_for_tip`).
+
+    Attributes:
+        actuation: shape (n_actuators,): the commanded length changes, m
+            (force-controlled entries are passed through from ``start``, N).
+        position: the reached position of the point, m, global frame, shape (3,).
+        error: ``|position - target|``, m.
+        iterations: Gauss-Newton iterations.
+        converged: whether ``error`` is within the tolerance.
+    """
+
+    actuation: NDArray[np.float64]
+    position: NDArray[np.float64]
+    error: float
+    iterations: int
+    converged: bool
 
 
 def _vector3(name: str, value: ArrayLike) -> NDArray[np.float64]:
@@ -180,11 +223,11 @@ class Model:
         actuation: ArrayLike,
         loads: Iterable[PointForce] = (),
         gravity: ArrayLike | None = None,
-        start: _core.StaticSolution | None = None,
+        start: StaticSolution | None = None,
         *,
         max_iterations: int | None = None,
         max_time_s: float | None = None,
-    ) -> _core.StaticSolution:
+    ) -> StaticSolution:
         """Forward statics: the equilibrium shape, actuator forces and sensor lengths.
 
         Args:
@@ -196,24 +239,259 @@ class Model:
             max_iterations: Newton iterations per attempt (core default 60).
             max_time_s: wall-time cap of the solve, s (core default 2).
 
+        The solution keeps ``loads`` (as ``(at_m, force, moment)`` tuples,
+        ``solution.loads``) and ``actuation`` (``solution.actuation``) for
+        the sensitivity analysis.
+
         Raises:
             ValueError: a malformed argument (the message names it and the expected shape).
             rdsr.ConvergenceError: the solver did not converge (carries ``reason``,
                 ``iterations``, ``residual_norm``, ``q``, ``u``).
         """
-        prepared: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]] = []
-        for i, load in enumerate(_as_sequence(loads)):
-            if not isinstance(load, PointForce):
-                raise TypeError(f"loads[{i}]: expected rdsr.PointForce, got {type(load).__name__}")
-            prepared.append((load.arc_length(self), load.force, load.moment))
         return self._core.solve(
             actuation,
-            prepared,
+            self._load_tuples(loads),
             gravity=gravity,
             start=start,
             max_iterations=max_iterations,
             max_time_s=max_time_s,
         )
+
+    # ----------------------------------------------------------- geometry ----
+
+    def arc_length(self, at: ArcLength, argument: str = "at") -> float:
+        """``at`` as an arc length, m: ``"tip"`` is :attr:`length`; a number is
+        checked to be finite and on the backbone ``[0, length]``.
+
+        Raises:
+            ValueError: naming ``argument``.
+        """
+        if isinstance(at, str):
+            if at != "tip":
+                raise ValueError(f"{argument}: expected an arc length in m or 'tip', got {at!r}")
+            return self.length
+        try:
+            x = float(at)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{argument}: expected an arc length in m or 'tip', got {at!r}"
+            ) from None
+        tol = 1e-12 * max(self.length, 1.0)
+        if not (math.isfinite(x) and -tol <= x <= self.length + tol):
+            raise ValueError(
+                f"{argument}: arc length {x} m lies outside the backbone [0, {self.length}] m"
+            )
+        return x
+
+    @property
+    def links(self) -> list[tuple[str, str, float, float]]:
+        """The links in chain order: ``(name, "soft" or "rigid", start m, length m)``."""
+        return self._core.links
+
+    @property
+    def actuator_spans(self) -> NDArray[np.float64]:
+        """Start and end arc lengths of the actuators, m, shape (n_actuators, 2)."""
+        return self._core.actuator_spans
+
+    @property
+    def sensor_spans(self) -> NDArray[np.float64]:
+        """Start and end arc lengths of the sensor pieces, m, shape (n_sensors, 2)."""
+        return self._core.sensor_spans
+
+    def actuator_offsets(self, index: int, X: ArrayLike) -> NDArray[np.float64]:
+        """Local offset ``d(X)`` of actuator ``index`` (m, body frame) at arc lengths ``X``
+        (m, shape (k,)); shape (k, 3). The actuator's global path is ``p(X) + R(X) d(X)``."""
+        return self._core.actuator_offsets(int(index), X)
+
+    def sensor_offsets(self, index: int, X: ArrayLike) -> NDArray[np.float64]:
+        """Local offset ``d(X)`` of sensor piece ``index`` (m, body frame) at arc lengths
+        ``X`` (m, shape (k,)); shape (k, 3)."""
+        return self._core.sensor_offsets(int(index), X)
+
+    # -------------------------------------------------------- sensitivity ----
+
+    def _solution(self, solution: object) -> StaticSolution:
+        if isinstance(solution, _core.Estimate):
+            return solution.solution
+        if not isinstance(solution, StaticSolution):
+            raise TypeError(
+                f"solution: expected rdsr.StaticSolution (or rdsr.Estimate), "
+                f"got {type(solution).__name__}"
+            )
+        return solution
+
+    def sensitivity(
+        self,
+        solution: StaticSolution,
+        at: ArcLength = "tip",
+        variant: Variant = "paper",
+        frame: FrameName = "global",
+    ) -> Sensitivity:
+        """The sensitivity ellipsoid (METHOD.md section 6) at one body point.
+
+        ``Jh`` (n_sensors x 3, m/N) maps a small force at the point to the
+        change of the sensor length changes; ``S = Jh^T Jh`` (m^2/N^2) has the
+        eigenvalues ``lambda_1 <= lambda_2 <= lambda_3`` and the eigenvectors
+        ``nu_i`` (columns of ``axes``); ``sqrt(lambda_i)`` is the sensor-length
+        change per newton along ``nu_i``. The paper's ``M = S^-1`` is
+        ``paper_m``.
+
+        Args:
+            solution: a solution of this model (:meth:`solve`, or an
+                estimate's ``solution``); the loads, actuation and gravity it
+                was solved with are used, so they are not passed again.
+            at: arc length of the force point, m, or ``"tip"``.
+            variant: ``"paper"`` (M11: actuator forces fixed, elastic K only),
+                ``"locked"`` (length-controlled actuators held at their
+                lengths, elastic K only) or ``"exact"`` (the implicit-function
+                derivative of the whole forward problem, geometric stiffness of
+                rod forces, gravity and loads included).
+            frame: ``"global"`` or ``"local"`` (the point's body frame, x =
+                backbone tangent) for the force components, ``jacobian``,
+                ``matrix`` and ``axes``.
+
+        Raises:
+            ValueError: ``at`` off the backbone, an unknown ``variant`` or
+                ``frame``, or a ``solution`` of another model (each message
+                names the argument and the allowed values).
+        """
+        return self.sensitivities(solution, (at,), variant, frame)[0]
+
+    def sensitivities(
+        self,
+        solution: StaticSolution,
+        at: ArcLength | Sequence[ArcLength] = ("tip",),
+        variant: Variant = "paper",
+        frame: FrameName = "global",
+    ) -> list[Sensitivity]:
+        """:meth:`sensitivity` at several points ``at`` (m or ``"tip"``) of one
+        solution, sharing one analysis (factorisations computed once)."""
+        sol = self._solution(solution)
+        points = [at] if isinstance(at, (str, int, float)) else list(at)
+        if not points:
+            raise ValueError("at: expected at least one arc length in m or 'tip'")
+        names = [f"at[{i}]" for i in range(len(points))] if len(points) > 1 else ["at"]
+        xs = [self.arc_length(a, name) for a, name in zip(points, names)]
+        return self._core.sensitivities(
+            sol, xs, _name("variant", variant, VARIANTS), _name("frame", frame, FRAMES)
+        )
+
+    def strain_sensitivity(
+        self,
+        actuation: ArrayLike,
+        force: ArrayLike,
+        at: ArcLength = "tip",
+        gravity: ArrayLike | None = None,
+    ) -> float:
+        """The strain sensitivity dS (METHOD.md M12, paper eq. 23), m.
+
+        Two nonlinear forward solves with the same ``actuation`` (as
+        :meth:`solve`) and ``gravity`` (m/s^2, global; ``None`` = the robot
+        file's): without load, and with ``force`` (N, global frame, shape (3,))
+        at ``at`` (m or ``"tip"``), warm-started from the first.
+        ``dS = sqrt(sum_i (s_i|F - s_i|0)^2)`` over the sensor length changes
+        ``s_i`` (m). For a small force ``dS ~ |Jh e| |F|`` with the ``"exact"``
+        ``Jh`` (:meth:`sensitivity`).
+
+        Raises:
+            ValueError: bad ``at`` or ``force`` (named).
+            rdsr.ConvergenceError: a forward solve did not converge.
+        """
+        x = self.arc_length(at)
+        f = _vector3("force", force)
+        base = self.solve(actuation, gravity=gravity)
+        return self._core.strain_sensitivity(base, x, f, "global")
+
+    def strain_sensitivity_at(
+        self,
+        solution: StaticSolution,
+        force: ArrayLike,
+        at: ArcLength = "tip",
+        frame: FrameName = "global",
+    ) -> float:
+        """dS (M12, m) of adding ``force`` (N, shape (3,), in ``frame``) at ``at``
+        to a given ``solution`` (which keeps its own loads, actuation and
+        gravity). A ``"local"`` force is turned into the global frame with the
+        point's rotation at ``solution`` and then held fixed (a dead load)."""
+        sol = self._solution(solution)
+        x = self.arc_length(at)
+        f = _vector3("force", force)
+        return self._core.strain_sensitivity(sol, x, f, _name("frame", frame, FRAMES))
+
+    # ----------------------------------------------------- inverse statics ----
+
+    def rod_commands_for_tip(
+        self,
+        target: ArrayLike,
+        loads: Iterable[PointForce] = (),
+        start: ArrayLike | TipCommand | StaticSolution | None = None,
+        *,
+        at: ArcLength = "tip",
+        gravity: ArrayLike | None = None,
+        tolerance: float | None = None,
+        max_iterations: int | None = None,
+        strict: bool = True,
+    ) -> TipCommand:
+        """Rod commands (length changes of the length-controlled actuators) that
+        bring the point ``at`` (default the tip) to ``target`` (m, global,
+        shape (3,)) under ``loads`` and ``gravity`` (inverse statics by damped
+        Gauss-Newton with the exact derivative; ``gvs_core::inverse``).
+
+        The redundant rods are pulled towards ``start`` (the previous command
+        of a path, a :class:`TipCommand`, or a solution's ``actuation``; ``None``
+        = zeros) in the null space of the task, so a path of targets gets
+        smooth commands.
+
+        Args:
+            target: desired position, m, global frame, shape (3,).
+            loads: point loads (:class:`PointForce`, global frame) held during the solve.
+            start: starting and reference actuation, shape (n_actuators,).
+            at: arc length of the commanded point, m, or ``"tip"``.
+            gravity: m/s^2, global; ``None`` = the robot file's.
+            tolerance: position tolerance, m (core default 1e-7).
+            max_iterations: Gauss-Newton iterations (core default 50).
+            strict: raise :class:`rdsr.ConvergenceError` (with the nearest
+                command attached as ``command``) when the target is not reached
+                within ``tolerance``; ``False`` returns it with ``converged=False``.
+
+        Returns:
+            :class:`TipCommand` ``(actuation, position, error, iterations, converged)``.
+        """
+        x = self.arc_length(at)
+        t = _vector3("target", target)
+        if isinstance(start, (TipCommand, StaticSolution)):
+            start = start.actuation
+        actuation, position, error, iterations, converged = self._core.command_for_position(
+            x,
+            t,
+            self._load_tuples(loads),
+            gravity=gravity,
+            start=start,
+            tolerance=tolerance,
+            max_iterations=max_iterations,
+        )
+        command = TipCommand(actuation, position, float(error), int(iterations), bool(converged))
+        if strict and not command.converged:
+            err = ConvergenceError(
+                f"rod_commands_for_tip: target {t.tolist()} m not reached: nearest position "
+                f"{position.tolist()} m, error {error:.3e} m after {iterations} iterations"
+            )
+            err.reason = "target not reached (outside the workspace or a singular path)"
+            err.iterations = int(iterations)
+            err.residual_norm = float(error)
+            err.command = command
+            raise err
+        return command
+
+    def _load_tuples(
+        self, loads: Iterable[PointForce]
+    ) -> list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]:
+        prepared: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]] = []
+        for i, load in enumerate(_as_sequence(loads)):
+            if not isinstance(load, PointForce):
+                raise TypeError(f"loads[{i}]: expected rdsr.PointForce, got {type(load).__name__}")
+            prepared.append((load.arc_length(self), load.force, load.moment))
+        return prepared
 
     def __repr__(self) -> str:
         return repr(self._core)

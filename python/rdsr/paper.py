@@ -29,3 +29,29 @@ NOISE_STUDY_REPORTED: dict[tuple[str, str], tuple[str, float]] = {
     ("S5", "x_l"): ("about", 0.6),
     ("S5", "z_l"): ("about", 0.8),
 }
+
+#: The paper's Table II: eigenvalues of the tip ellipsoid without load, S1..S3
+#: (ascending; units not stated in the paper).
+TABLE_II: dict[str, tuple[float, float, float]] = {
+    "S1": (2.0373, 5.8767, 6.4469),
+    "S2": (2.0348, 6.7331, 7.0332),
+    "S3": (1.9179, 6.6555, 7.0181),
+}
+
+#: The six configurations of the paper's tangential-force study (rod readings,
+#: m, rods 1..6; they share one tip position) and the reported lambda_xl
+#: (the tip ellipsoid along the local tangent; units not stated).
+TANGENTIAL_STUDY: tuple[tuple[tuple[float, ...], float], ...] = (
+    ((0.16, 0.165, 0.156, 0.303, 0.30, 0.296), 1.90),
+    ((0.16, 0.166, 0.154, 0.301, 0.301, 0.301), 1.97),
+    ((0.16, 0.168, 0.152, 0.302, 0.306, 0.309), 2.17),
+    ((0.16, 0.17, 0.15, 0.307, 0.314, 0.321), 2.56),
+    ((0.16, 0.172, 0.149, 0.316, 0.327, 0.338), 3.25),
+    ((0.163, 0.175, 0.151, 0.32, 0.334, 0.345), 3.61),
+)
+
+#: The tangential tip force of that study, N (about 2 N along the local tangent).
+TANGENTIAL_FORCE = 2.0
+
+#: The paper's dS over the six tangential-study configurations: "rises from 0.5 to 4 mm", m.
+TANGENTIAL_DS_RANGE: tuple[float, float] = (0.5e-3, 4.0e-3)

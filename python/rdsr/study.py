@@ -1,6 +1,14 @@
-"""Simulation studies of the estimator (METHOD.md section 7).
+"""Simulation studies of the estimator and of sensor sensitivity (METHOD.md sections 6, 7).
 
-:func:`noise_study` is the paper's noise protocol: a known force, given in the
+Sensitivity: :func:`sensitivity_table` gives the ellipsoid (eigenvalues and
+eigenvectors) of a list of configurations in the layout of the paper's Table
+II / IV, :func:`format_sensitivity_table` prints it (eigenvalues in
+mm^2/N^2); :func:`direction_sweep` and :func:`magnitude_sweep` give the strain
+sensitivity dS (M12) of a force turning in a plane or growing along a
+direction; :func:`tangential_study` is the paper's tangential-force study
+(lambda_xl and dS of a tangential tip force per configuration).
+
+Noise: :func:`noise_study` is the paper's noise protocol: a known force, given in the
 local frame of its point at the loaded shape, is applied in a forward solve;
 the sensor length changes get uniform errors in ``[-ds, ds]``; the estimator,
 started from the zero-force solution, recovers the force; the spread of the
@@ -12,7 +20,7 @@ the paper's cases (2 N along x_l and z_l at the tip of S4 and S5) and
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, Union
 
 import numpy as np
@@ -20,18 +28,34 @@ from numpy.typing import ArrayLike, NDArray
 
 from rdsr._core import ConvergenceError, StaticSolution
 from rdsr.estimation import Estimator
-from rdsr.model import ArcLength, Model, PointForce
+from rdsr.model import (
+    FRAMES,
+    VARIANTS,
+    ArcLength,
+    FrameName,
+    Model,
+    PointForce,
+    Variant,
+    _name,
+)
 from rdsr.paper import (
     CONFIGURATIONS,
     NOISE_STUDY_DS,
     NOISE_STUDY_FORCE,
     NOISE_STUDY_REPORTED,
+    TANGENTIAL_FORCE,
+    TANGENTIAL_STUDY,
 )
 
 #: Local axes in the order of every (3,) local vector.
 AXES = ("xl", "yl", "zl")
 
 Row = dict[str, Union[float, int, str]]
+
+#: Configurations for :func:`sensitivity_table`: a mapping name -> rod readings
+#: (m), or a sequence of paper configuration names ("S1".."S7") and/or rod
+#: readings (named "C1", "C2", ... by position).
+Configurations = Union[Mapping[str, Sequence[float]], Sequence[Union[str, Sequence[float]]]]
 
 
 def _arc_length(model: Model, at: ArcLength) -> float:
@@ -237,3 +261,263 @@ def format_paper_noise_study(rows: Sequence[dict[str, Any]]) -> str:
             f"{qualifier} {value:g} N"
         )
     return "\n".join(lines)
+
+
+# ------------------------------------------------------------ sensitivity ----
+
+
+def _configurations(configurations: Configurations) -> list[tuple[str, tuple[float, ...]]]:
+    if isinstance(configurations, Mapping):
+        return [(str(k), tuple(float(x) for x in v)) for k, v in configurations.items()]
+    if isinstance(configurations, str):
+        configurations = [configurations]
+    out: list[tuple[str, tuple[float, ...]]] = []
+    for i, c in enumerate(configurations):
+        if isinstance(c, str):
+            if c not in CONFIGURATIONS:
+                names = ", ".join(CONFIGURATIONS)
+                raise ValueError(
+                    f"configurations[{i}]: unknown configuration {c!r}; expected one of "
+                    f"{names} or rod readings in m"
+                )
+            out.append((c, CONFIGURATIONS[c]))
+        else:
+            out.append((f"C{i + 1}", tuple(float(x) for x in c)))
+    if not out:
+        raise ValueError("configurations: expected at least one configuration")
+    return out
+
+
+def sensitivity_table(
+    model: Model,
+    configurations: Configurations,
+    variant: Variant = "exact",
+    at: ArcLength = "tip",
+    frame: FrameName = "local",
+    *,
+    loads: Sequence[PointForce] = (),
+    gravity: ArrayLike | None = None,
+) -> list[dict[str, Any]]:
+    """The sensitivity ellipsoid at ``at`` for each configuration, one row each
+    (the paper's Table II / IV: rod lengths, eigenvalues, eigenvectors).
+
+    Each configuration is forward-solved from the straight arm with its rod
+    readings (m), ``loads`` and ``gravity`` (``None`` = the robot file's), then
+    analysed with :meth:`rdsr.Model.sensitivity`.
+
+    Returns:
+        One dict per configuration with keys ``configuration`` (name),
+        ``rod_lengths`` (tuple, m), ``lambda_1``, ``lambda_2``, ``lambda_3``
+        (ascending eigenvalues of S, m^2/N^2), ``nu_1``, ``nu_2``, ``nu_3``
+        (unit eigenvectors, tuples in ``frame``), ``lambda_tangent``
+        (lambda_xl, m^2/N^2), ``tangent_percent`` (%), ``tangent_angles_deg``
+        (angles between the tangent and nu_1, nu_2, nu_3, deg),
+        ``paper_m_eigenvalues`` (eigenvalues of the paper's M = S^-1, N^2/m^2,
+        ascending, or None), ``tip_position`` (m, global), ``variant``,
+        ``frame`` and ``at`` (m).
+    """
+    x = model.arc_length(at)
+    rows: list[dict[str, Any]] = []
+    for name, rods in _configurations(configurations):
+        sol = model.solve(model.actuation_from_rod_lengths(rods), loads, gravity=gravity)
+        s = model.sensitivity(sol, x, variant, frame)
+        lam = s.eigenvalues
+        axes = s.axes
+        m = s.paper_m
+        rows.append(
+            {
+                "configuration": name,
+                "rod_lengths": rods,
+                "lambda_1": float(lam[0]),
+                "lambda_2": float(lam[1]),
+                "lambda_3": float(lam[2]),
+                "nu_1": tuple(float(v) for v in axes[:, 0]),
+                "nu_2": tuple(float(v) for v in axes[:, 1]),
+                "nu_3": tuple(float(v) for v in axes[:, 2]),
+                "lambda_tangent": float(s.lambda_tangent),
+                "tangent_percent": float(s.tangent_percent),
+                "tangent_angles_deg": tuple(
+                    float(math.degrees(a)) for a in s.tangent_axis_angles()
+                ),
+                "paper_m_eigenvalues": None
+                if m is None
+                else tuple(float(v) for v in np.sort(np.linalg.eigvalsh(m))),
+                "tip_position": tuple(float(v) for v in sol.tip_position),
+                "variant": s.variant,
+                "frame": s.frame,
+                "at": x,
+            }
+        )
+    return rows
+
+
+def format_sensitivity_table(
+    rows: Sequence[dict[str, Any]],
+    reported: Mapping[str, Sequence[float]] | None = None,
+) -> str:
+    """The rows of :func:`sensitivity_table` as text: rod lengths (m),
+    eigenvalues of S in mm^2/N^2 (and their square roots, mm/N), eigenvectors
+    as columns [x y z] in the rows' frame; ``reported`` (configuration ->
+    three numbers, e.g. :data:`rdsr.paper.TABLE_II`) adds a line with the
+    paper's numbers beside each configuration."""
+    lines = [
+        f"{'cfg':4} {'variant':7} {'rod lengths [m]':41} | {'lambda_1':>9} {'lambda_2':>9} "
+        f"{'lambda_3':>9} [mm^2/N^2] | {'sqrt [mm/N]':^20} | nu_1, nu_2, nu_3 [x y z] ({{frame}})",
+    ]
+    frame = rows[0]["frame"] if rows else "local"
+    lines[0] = lines[0].replace("{frame}", frame)
+    for r in rows:
+        lam = [r[f"lambda_{i}"] * 1e6 for i in (1, 2, 3)]
+        rods = " ".join(f"{v:.3f}" for v in r["rod_lengths"])
+        axes = " ".join("[" + " ".join(f"{c:7.4f}" for c in r[f"nu_{i}"]) + "]" for i in (1, 2, 3))
+        roots = " ".join(f"{math.sqrt(v):6.3f}" for v in lam)
+        if reported is not None and r["configuration"] in reported:
+            p = reported[r["configuration"]]
+            lines.append(
+                f"{r['configuration']:4} {'(paper)':7} {rods:41} | {p[0]:9.4f} {p[1]:9.4f} "
+                f"{p[2]:9.4f} (units unstated)"
+            )
+        lines.append(
+            f"{r['configuration']:4} {r['variant']:7} {rods:41} | {lam[0]:9.4f} {lam[1]:9.4f} "
+            f"{lam[2]:9.4f}            | {roots:20} | {axes}"
+        )
+    return "\n".join(lines)
+
+
+def _count(name: str, n: object, minimum: int) -> int:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < minimum:
+        raise ValueError(f"{name}: expected an integer >= {minimum}, got {n!r}")
+    return int(n)
+
+
+def _force(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a force in N, got {value!r}") from None
+    if not (math.isfinite(v) and v >= 0.0):
+        raise ValueError(f"{name}: expected a finite force >= 0 N, got {v}")
+    return v
+
+
+def direction_sweep(
+    model: Model,
+    solution: StaticSolution,
+    at: ArcLength = "tip",
+    plane: tuple[ArrayLike, ArrayLike] | None = None,
+    magnitude: float = TANGENTIAL_FORCE,
+    n: int = 36,
+    *,
+    frame: FrameName = "global",
+    variant: Variant = "exact",
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Strain sensitivity dS (M12) of a force of fixed ``magnitude`` (N)
+    turning in a plane at ``at`` (m or ``"tip"``) of ``solution``.
+
+    The force at angle ``a_k = 2 pi k / n`` is ``magnitude (cos a_k e1 + sin
+    a_k e2)`` with ``plane = (e1, e2)`` (two directions in ``frame``; ``e2`` is
+    orthogonalised against ``e1``); ``plane=None`` takes the least and most
+    sensitive axes ``(nu_1, nu_3)`` of the ``variant`` ellipsoid at the point
+    (the paper's choice). Each sample is a nonlinear forward solve
+    (warm-started from the previous one) with the solution's own actuation,
+    loads and gravity plus the force; a local force is turned into the global
+    frame at ``solution`` and then held fixed.
+
+    Returns:
+        ``(angles, ds)``: angles in rad, shape (n,), and dS in m, shape (n,).
+    """
+    x = model.arc_length(at)
+    n = _count("n", n, 1)
+    magnitude = _force("magnitude", magnitude)
+    if plane is None:
+        s = model.sensitivity(solution, x, variant, frame)
+        e1, e2 = s.axes[:, 0], s.axes[:, 2]
+    else:
+        try:
+            e1, e2 = plane
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"plane: expected two directions (e1, e2) of shape (3,), got {plane!r}"
+            ) from None
+    angles, _, ds, _ = model._core.sweep_direction(
+        model._solution(solution), x, e1, e2, magnitude, n, _frame(frame)
+    )
+    return angles, ds
+
+
+def magnitude_sweep(
+    model: Model,
+    solution: StaticSolution,
+    at: ArcLength = "tip",
+    direction: ArrayLike | None = None,
+    max_force: float = TANGENTIAL_FORCE,
+    n: int = 11,
+    *,
+    frame: FrameName = "global",
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Strain sensitivity dS (M12) of a force along ``direction`` (in
+    ``frame``; normalised) growing from 0 to ``max_force`` (N) in ``n >= 2``
+    equal steps at ``at`` (m or ``"tip"``) of ``solution``; ``direction=None``
+    is the local backbone tangent x_l at the point (the paper's tangential
+    force). Nonlinear forward solves as in :func:`direction_sweep`.
+
+    Returns:
+        ``(magnitudes, ds)``: force magnitudes in N, shape (n,), and dS in m,
+        shape (n,) (``ds[0] == 0``).
+    """
+    x = model.arc_length(at)
+    n = _count("n", n, 2)
+    max_force = _force("max_force", max_force)
+    if direction is None:
+        direction, frame = (1.0, 0.0, 0.0), "local"
+    magnitudes, _, ds, _ = model._core.sweep_magnitude(
+        model._solution(solution), x, direction, max_force, n, _frame(frame)
+    )
+    return magnitudes, ds
+
+
+def _frame(frame: object) -> str:
+    return _name("frame", frame, FRAMES)
+
+
+def tangential_study(
+    model: Model,
+    configurations: Sequence[Sequence[float]] | None = None,
+    force: float = TANGENTIAL_FORCE,
+    variants: Sequence[str] = VARIANTS,
+    at: ArcLength = "tip",
+) -> list[dict[str, Any]]:
+    """The paper's tangential-force study: per configuration (rod readings, m;
+    default the six of :data:`rdsr.paper.TANGENTIAL_STUDY`) the tip ellipsoid
+    along the local tangent and dS of a tangential force.
+
+    Returns:
+        One dict per configuration: ``configuration`` ("T1".."T6" or "C1"..),
+        ``rod_lengths`` (m), ``paper_lambda_tangent`` (the paper's lambda_xl,
+        units unstated; None for other configurations), per variant ``v``:
+        ``lambda_tangent_v`` (m^2/N^2), ``lambda_1_v`` (m^2/N^2),
+        ``tangent_percent_v`` (%); ``ds`` (m, dS of ``force`` N along +x_l,
+        M12), ``tip_position`` (m, global).
+    """
+    x = model.arc_length(at)
+    force = _force("force", force)
+    if configurations is None:
+        cases = [(f"T{i + 1}", rods, lxl) for i, (rods, lxl) in enumerate(TANGENTIAL_STUDY)]
+    else:
+        cases = [(f"C{i + 1}", tuple(rods), None) for i, rods in enumerate(configurations)]
+    rows: list[dict[str, Any]] = []
+    for name, rods, paper in cases:
+        sol = model.solve(model.actuation_from_rod_lengths(rods))
+        row: dict[str, Any] = {
+            "configuration": name,
+            "rod_lengths": tuple(float(v) for v in rods),
+            "paper_lambda_tangent": paper,
+        }
+        for v, s in zip(variants, (model.sensitivity(sol, x, v, "local") for v in variants)):
+            row[f"lambda_tangent_{v}"] = float(s.lambda_tangent)
+            row[f"lambda_1_{v}"] = float(s.eigenvalues[0])
+            row[f"tangent_percent_{v}"] = float(s.tangent_percent)
+        row["ds"] = model.strain_sensitivity_at(sol, (force, 0.0, 0.0), x, "local")
+        row["tip_position"] = tuple(float(c) for c in sol.tip_position)
+        rows.append(row)
+    return rows

@@ -16,8 +16,9 @@ use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::time::Instant;
 
 use gvs_core::estimation::{Estimate, Estimator, EstimatorSettings, ForceModel, Tracker};
+use gvs_core::model::Control;
 use gvs_core::solver::{actuator_lengths, sensor_lengths};
-use gvs_core::Error as CoreError;
+use gvs_core::{Error as CoreError, LoadSpec};
 use nalgebra::{DMatrix, Vector3};
 use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
@@ -499,10 +500,31 @@ impl PyEstimate {
     }
 
     /// The estimated shape as a StaticSolution (q, u, actuator and sensor
-    /// length changes, positions(), frames(), tip_position).
+    /// length changes, positions(), frames(), tip_position). Its `loads` are
+    /// the estimated forces at the force points (moments zero) and its
+    /// `actuation` the estimated actuator length changes (m; tensions, N, for
+    /// force-controlled actuators), so it can be analysed like a forward solution.
     #[getter]
     fn solution(&self) -> PyStaticSolution {
-        PyStaticSolution { model: Arc::clone(&self.model), solution: self.static_solution().clone() }
+        let solution = self.static_solution().clone();
+        let loads = self
+            .settings
+            .force_points
+            .iter()
+            .zip(&self.estimate.forces)
+            .map(|(&at, f)| LoadSpec { at, force: *f, moment: Vector3::zeros() })
+            .collect();
+        let actuation = self
+            .model
+            .actuators
+            .iter()
+            .enumerate()
+            .map(|(k, a)| match a.control {
+                Control::Length => solution.actuator_lengths[k],
+                Control::Force => solution.u[k],
+            })
+            .collect();
+        PyStaticSolution::new(&self.model, solution, loads, actuation)
     }
 
     /// Generalised coordinates of the estimated shape, shape (n_dof,).

@@ -12,7 +12,10 @@
 //!   turns a panic into `RuntimeError("internal error in gvs-core: ...")`;
 //! - solves and estimates release the GIL (`Python::detach`).
 //!
-//! Estimation (`Estimator`, `Tracker`, `Estimate`) lives in [`estimation`].
+//! Estimation (`Estimator`, `Tracker`, `Estimate`) lives in [`estimation`];
+//! sensitivity ellipsoids, strain sensitivity and rod commands for a tip
+//! position (`Sensitivity`, `Model.sensitivities`, `Model.command_for_position`)
+//! in [`sensitivity`].
 //!
 //! Units are SI (m, N, N m, m/s^2, s) throughout; frames are global unless a
 //! name or doc says otherwise.
@@ -21,7 +24,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, TryLockError};
 
-use gvs_core::model::Control;
+use gvs_core::model::{Control, LinkKind, Routing};
 use gvs_core::{Error as CoreError, LoadSpec, SolveOptions, Workspace};
 use nalgebra::Vector3;
 use numpy::ndarray::{Array2, Array3};
@@ -31,6 +34,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 mod estimation;
+mod sensitivity;
 
 create_exception!(
     rdsr._core,
@@ -123,7 +127,7 @@ pub(crate) fn vector(name: &str, obj: &Bound<'_, PyAny>, expected: Option<usize>
     Ok(v)
 }
 
-fn vector3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vector3<f64>> {
+pub(crate) fn vector3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vector3<f64>> {
     let v = vector(name, obj, Some(3))?;
     Ok(Vector3::new(v[0], v[1], v[2]))
 }
@@ -134,6 +138,52 @@ fn finite_scalar(name: &str, v: f64) -> PyResult<f64> {
     } else {
         Err(PyValueError::new_err(format!("{name}: must be a finite number, got {v}")))
     }
+}
+
+/// Point loads given as (at_m, force (3,), moment (3,)) tuples, global frame.
+fn load_specs(loads: &[Bound<'_, PyAny>]) -> PyResult<Vec<LoadSpec>> {
+    let mut specs = Vec::with_capacity(loads.len());
+    for (i, l) in loads.iter().enumerate() {
+        let (at, force, moment): (f64, Bound<'_, PyAny>, Bound<'_, PyAny>) = l.extract().map_err(|e: PyErr| {
+            PyValueError::new_err(format!("loads[{i}]: expected a tuple (at_m, force (3,), moment (3,)): {e}"))
+        })?;
+        let at = finite_scalar(&format!("loads[{i}].at"), at)?;
+        let force = vector3(&format!("loads[{i}].force"), &force)?;
+        let moment = vector3(&format!("loads[{i}].moment"), &moment)?;
+        specs.push(LoadSpec { at, force, moment });
+    }
+    Ok(specs)
+}
+
+/// `k x 3` rows as a numpy array.
+fn rows<'py>(py: Python<'py>, v: &[[f64; 3]]) -> Bound<'py, PyArray2<f64>> {
+    let data: Vec<f64> = v.iter().flatten().copied().collect();
+    Array2::from_shape_vec((v.len(), 3), data).expect("k x 3").into_pyarray(py)
+}
+
+/// Local offsets `d(X)` (m, k x 3) of a routing at the arc lengths `X`.
+fn offsets<'py>(py: Python<'py>, routing: &Routing, xs: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let xs = vector("X", xs, None)?;
+    let d: Vec<[f64; 3]> = xs
+        .iter()
+        .map(|&x| {
+            let (d, _) = routing.offset(x);
+            [d[0], d[1], d[2]]
+        })
+        .collect();
+    Ok(rows(py, &d))
+}
+
+fn spans<'py>(py: Python<'py>, v: impl Iterator<Item = (f64, f64)>) -> Bound<'py, PyArray2<f64>> {
+    let v: Vec<(f64, f64)> = v.collect();
+    Array2::from_shape_fn((v.len(), 2), |(k, c)| if c == 0 { v[k].0 } else { v[k].1 }).into_pyarray(py)
+}
+
+fn index(name: &str, i: i64, n: usize) -> PyResult<usize> {
+    if i < 0 || i as usize >= n {
+        return Err(PyValueError::new_err(format!("{name}: expected an index in [0, {n}), got {i}")));
+    }
+    Ok(i as usize)
 }
 
 // ------------------------------------------------------------------- Model ----
@@ -266,19 +316,7 @@ impl PyModel {
         guard(|| {
             let model = &self.model;
             let actuation = vector("actuation", actuation, Some(model.actuators.len()))?;
-            let mut specs = Vec::with_capacity(loads.len());
-            for (i, l) in loads.iter().enumerate() {
-                let (at, force, moment): (f64, Bound<'py, PyAny>, Bound<'py, PyAny>) =
-                    l.extract().map_err(|e: PyErr| {
-                        PyValueError::new_err(format!(
-                            "loads[{i}]: expected a tuple (at_m, force (3,), moment (3,)): {e}"
-                        ))
-                    })?;
-                let at = finite_scalar(&format!("loads[{i}].at"), at)?;
-                let force = vector3(&format!("loads[{i}].force"), &force)?;
-                let moment = vector3(&format!("loads[{i}].moment"), &moment)?;
-                specs.push(LoadSpec { at, force, moment });
-            }
+            let specs = load_specs(&loads)?;
             let gravity = gravity.map(|g| vector3("gravity", g)).transpose()?;
             let mut opts = SolveOptions::default();
             if let Some(n) = max_iterations {
@@ -315,11 +353,162 @@ impl PyModel {
                 })
             });
             match result {
-                Ok(Ok(solution)) => Ok(PyStaticSolution { model: Arc::clone(model), solution }),
+                Ok(Ok(solution)) => Ok(PyStaticSolution::new(model, solution, specs, actuation)),
                 Ok(Err(e)) => Err(map_error(py, e)),
                 Err(what) => Err(PyRuntimeError::new_err(format!("internal error in gvs-core: {what}"))),
             }
         })
+    }
+
+    // ------------------------------------------------------ geometry ----
+
+    /// The links in chain order: (name, "soft" or "rigid", start arc length m, length m).
+    #[getter]
+    fn links(&self) -> Vec<(String, &'static str, f64, f64)> {
+        self.model
+            .links
+            .iter()
+            .map(|l| {
+                let kind = match l.kind {
+                    LinkKind::Soft(_) => "soft",
+                    LinkKind::Rigid(_) => "rigid",
+                };
+                (l.name.clone(), kind, l.start, l.length)
+            })
+            .collect()
+    }
+
+    /// Start and end arc lengths of each actuator along the backbone, m, shape (n_actuators, 2).
+    #[getter]
+    fn actuator_spans<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        spans(py, self.model.actuators.iter().map(|a| (a.start, a.end)))
+    }
+
+    /// Start and end arc lengths of each sensor piece along the backbone, m, shape (n_sensors, 2).
+    #[getter]
+    fn sensor_spans<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        spans(py, self.model.sensors.iter().map(|s| (s.start, s.end)))
+    }
+
+    /// Local offset d(X) = [0, r cos(theta), r sin(theta)] (m, body frame) of
+    /// actuator `index` at the backbone arc lengths `X` (m, shape (k,)); shape (k, 3).
+    #[allow(non_snake_case)]
+    fn actuator_offsets<'py>(
+        &self,
+        py: Python<'py>,
+        index: i64,
+        X: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guard(|| {
+            let i = crate::index("index", index, self.model.actuators.len())?;
+            offsets(py, &self.model.actuators[i].routing, X)
+        })
+    }
+
+    /// Local offset d(X) (m, body frame) of sensor piece `index` at the arc
+    /// lengths `X` (m, shape (k,)); shape (k, 3).
+    #[allow(non_snake_case)]
+    fn sensor_offsets<'py>(
+        &self,
+        py: Python<'py>,
+        index: i64,
+        X: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guard(|| {
+            let i = crate::index("index", index, self.model.sensors.len())?;
+            offsets(py, &self.model.sensors[i].routing, X)
+        })
+    }
+
+    // --------------------------------------------------- sensitivity ----
+
+    /// Sensitivity ellipsoids (METHOD.md section 6) of `solution` (a
+    /// StaticSolution of this model; its own loads and gravity are used) at
+    /// the arc lengths `at` (m, shape (k,)), for `variant` ("paper", "locked",
+    /// "exact") in `frame` ("local", "global"); a list of k Sensitivity.
+    fn sensitivities(
+        &self,
+        py: Python<'_>,
+        solution: &Bound<'_, PyStaticSolution>,
+        at: &Bound<'_, PyAny>,
+        variant: &str,
+        frame: &str,
+    ) -> PyResult<Vec<sensitivity::PySensitivity>> {
+        sensitivity::sensitivities(py, &self.model, solution.get(), at, variant, frame)
+    }
+
+    /// Strain sensitivity dS (M12), m: the 2-norm of the change of the sensor
+    /// length changes when `force` (N, shape (3,), in `frame`; a local force is
+    /// turned into the global frame at the solution and then held fixed) is
+    /// added at arc length `at` (m) to `solution`'s loads, by a nonlinear
+    /// forward solve warm-started from `solution`.
+    fn strain_sensitivity(
+        &self,
+        py: Python<'_>,
+        solution: &Bound<'_, PyStaticSolution>,
+        at: f64,
+        force: &Bound<'_, PyAny>,
+        frame: &str,
+    ) -> PyResult<f64> {
+        sensitivity::strain_sensitivity(py, &self.model, solution.get(), at, force, frame)
+    }
+
+    /// dS (m) for a force of `magnitude` (N) turning in the plane of `e1`, `e2`
+    /// (shape (3,) each, in `frame`) at arc length `at` (m), at the angles
+    /// 2 pi k / n: (angles rad (n,), forces N (n, 3), dS m (n,), iterations).
+    #[allow(clippy::too_many_arguments)]
+    fn sweep_direction<'py>(
+        &self,
+        py: Python<'py>,
+        solution: &Bound<'py, PyStaticSolution>,
+        at: f64,
+        e1: &Bound<'py, PyAny>,
+        e2: &Bound<'py, PyAny>,
+        magnitude: f64,
+        n: usize,
+        frame: &str,
+    ) -> PyResult<sensitivity::SweepOut<'py>> {
+        sensitivity::sweep_direction(py, &self.model, solution.get(), at, e1, e2, magnitude, n, frame)
+    }
+
+    /// dS (m) for a force along `direction` (shape (3,), in `frame`) growing
+    /// from 0 to `max_force` (N) in n >= 2 steps at arc length `at` (m):
+    /// (magnitudes N (n,), forces N (n, 3), dS m (n,), iterations).
+    #[allow(clippy::too_many_arguments)]
+    fn sweep_magnitude<'py>(
+        &self,
+        py: Python<'py>,
+        solution: &Bound<'py, PyStaticSolution>,
+        at: f64,
+        direction: &Bound<'py, PyAny>,
+        max_force: f64,
+        n: usize,
+        frame: &str,
+    ) -> PyResult<sensitivity::SweepOut<'py>> {
+        sensitivity::sweep_magnitude(py, &self.model, solution.get(), at, direction, max_force, n, frame)
+    }
+
+    /// Inverse statics: the length-controlled actuation that brings the point
+    /// at arc length `at` (m) to `target` (m, global, shape (3,)) under
+    /// `loads` ((at_m, force N, moment N m) tuples, global) and `gravity`
+    /// (None = the robot file's), starting from and pulled towards `start`
+    /// (one value per actuator; None = zeros). Returns (actuation (n_actuators,),
+    /// reached position m (3,), error m, iterations, converged).
+    #[pyo3(signature = (at, target, loads, gravity=None, start=None, tolerance=None, max_iterations=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn command_for_position<'py>(
+        &self,
+        py: Python<'py>,
+        at: f64,
+        target: &Bound<'py, PyAny>,
+        loads: Vec<Bound<'py, PyAny>>,
+        gravity: Option<&Bound<'py, PyAny>>,
+        start: Option<&Bound<'py, PyAny>>,
+        tolerance: Option<f64>,
+        max_iterations: Option<usize>,
+    ) -> PyResult<sensitivity::CommandOut<'py>> {
+        let specs = guard(|| load_specs(&loads))?;
+        sensitivity::command(py, &self.model, at, target, &specs, gravity, start, tolerance, max_iterations)
     }
 
     fn __repr__(&self) -> String {
@@ -350,14 +539,29 @@ pub(crate) fn guard_core<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 // ---------------------------------------------------------- StaticSolution ----
 
 /// The converged result of a forward solve (a failed solve raises
-/// ConvergenceError instead).
+/// ConvergenceError instead). Keeps the point loads and the actuation it was
+/// solved with, so that sensitivity analyses need not be given them again.
 #[pyclass(module = "rdsr._core", name = "StaticSolution", frozen)]
 pub(crate) struct PyStaticSolution {
     pub(crate) model: Arc<gvs_core::Model>,
     pub(crate) solution: gvs_core::StaticSolution,
+    /// The point loads (global frame) the solution is in equilibrium with.
+    pub(crate) loads: Vec<LoadSpec>,
+    /// One value per actuator: the length change (m) of a length-controlled
+    /// actuator, the tension (N) of a force-controlled one.
+    pub(crate) actuation: Vec<f64>,
 }
 
 impl PyStaticSolution {
+    pub(crate) fn new(
+        model: &Arc<gvs_core::Model>,
+        solution: gvs_core::StaticSolution,
+        loads: Vec<LoadSpec>,
+        actuation: Vec<f64>,
+    ) -> Self {
+        Self { model: Arc::clone(model), solution, loads, actuation }
+    }
+
     fn arc_lengths(&self, name: &str, xs: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         let xs = vector(name, xs, None)?;
         for (i, &x) in xs.iter().enumerate() {
@@ -446,6 +650,28 @@ impl PyStaticSolution {
         self.solution.model_name.clone()
     }
 
+    /// The point loads the solution was solved with (for an estimate's
+    /// solution: the estimated forces at its force points), as
+    /// (at_m, force (3,) N, moment (3,) N m), global frame.
+    #[getter]
+    #[allow(clippy::type_complexity)]
+    fn loads<'py>(&self, py: Python<'py>) -> Vec<(f64, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        self.loads
+            .iter()
+            .map(|l| {
+                (l.at, PyArray1::from_slice(py, l.force.as_slice()), PyArray1::from_slice(py, l.moment.as_slice()))
+            })
+            .collect()
+    }
+
+    /// The actuation the solution was solved with, shape (n_actuators,): per
+    /// actuator the length change (m, length-controlled) or the tension (N,
+    /// force-controlled).
+    #[getter]
+    fn actuation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.actuation)
+    }
+
     /// Backbone positions, m, global frame, at arc lengths `X` (m, shape (k,)); shape (k, 3).
     #[allow(non_snake_case)]
     fn positions<'py>(&self, py: Python<'py>, X: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -530,6 +756,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RobotFileError", py.get_type::<RobotFileError>())?;
     m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
     estimation::register(m)?;
+    sensitivity::register(m)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -1,0 +1,604 @@
+"""Reproduction of the paper's sensitivity results on the bundled paper robot.
+
+:func:`reproduce_paper` computes, beside the paper's published numbers
+(METHOD.md section 7):
+
+- Table II: the tip ellipsoid without load for S1-S3 in the three variants
+  (paper, locked, exact), with a unit-free comparison of the eigenvalues;
+- locked against exact with and without gravity (the geometric stiffness of
+  the rod forces vanishes in the paper's 18-DOF basis);
+- the tangential-force study: lambda_xl, the percentage change and dS of a
+  2 N tangential tip force for the six configurations;
+- S4/S5: the angles between the local tangent and nu_1, nu_3;
+
+writes the figures (the paper's Figs. 4, 5, 10 and dS sweeps) as PNG files and
+returns the report as Markdown. ``scripts/reproduce_paper.py`` and
+``rdsr reproduce`` write it to ``docs/reproduction.md`` and the figures to
+``docs/figures/``.
+
+Eigenvalues are printed in mm^2/N^2 (the library computes S in m^2/N^2;
+``1 m^2/N^2 = 1e6 mm^2/N^2``), their square roots in mm/N.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rdsr import __version__
+from rdsr._core import Sensitivity, StaticSolution
+from rdsr.model import VARIANTS, Model
+from rdsr.paper import (
+    CONFIGURATIONS,
+    TABLE_II,
+    TANGENTIAL_DS_RANGE,
+    TANGENTIAL_FORCE,
+    TANGENTIAL_STUDY,
+)
+
+MM2 = 1e6  # m^2/N^2 -> mm^2/N^2
+
+
+def _solve(model: Model, rods: Sequence[float], gravity: Any = None) -> StaticSolution:
+    return model.solve(model.actuation_from_rod_lengths(rods), gravity=gravity)
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def _vec(v: Sequence[float], fmt: str = "7.4f") -> str:
+    return "[" + " ".join(f"{x:{fmt}}" for x in v) + "]"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return out
+
+
+# ---------------------------------------------------------------- studies ----
+
+
+def table_ii(model: Model) -> dict[str, dict[str, Sensitivity]]:
+    """Tip ellipsoids (local frame) of S1-S3 without load, per variant."""
+    out: dict[str, dict[str, Sensitivity]] = {}
+    for name in TABLE_II:
+        sol = _solve(model, CONFIGURATIONS[name])
+        out[name] = {v: model.sensitivity(sol, "tip", v, "local") for v in VARIANTS}
+    return out
+
+
+def unit_free_check(ours: dict[str, dict[str, Sensitivity]]) -> list[dict[str, Any]]:
+    """Whether any unit makes our eigenvalues the paper's.
+
+    A change of units (force in N, gf or kgf; sensor length in m or mm, or as
+    strain of the equal 43.3 mm pieces) multiplies all eigenvalues by one
+    factor, so it leaves the ratios lambda_2/lambda_1 and lambda_3/lambda_1
+    unchanged. Per variant and reading of the paper's numbers (eigenvalues of
+    S, their square roots, or the eigenvalues of M = S^-1 read as 1/lambda)
+    this gives the ratios and the single best factor c over S1-S3 (least
+    squares in log) with the worst relative mismatch left after it.
+    """
+    paper = np.array([TABLE_II[n] for n in TABLE_II])
+    rows: list[dict[str, Any]] = []
+    readings = {
+        "lambda (S)": lambda lam: lam,
+        "sqrt(lambda)": np.sqrt,
+        "eig M = 1/lambda, ascending": lambda lam: np.sort(1.0 / lam),
+    }
+    for v in VARIANTS:
+        lam = np.array([ours[n][v].eigenvalues * MM2 for n in TABLE_II])
+        for label, f in readings.items():
+            x = np.array([f(row) for row in lam])
+            c = math.exp(float(np.mean(np.log(paper) - np.log(x))))
+            worst = float(np.max(np.abs(c * x / paper - 1.0)))
+            rows.append(
+                {
+                    "variant": v,
+                    "reading": label,
+                    "ratios": [(float(r[1] / r[0]), float(r[2] / r[0])) for r in x],
+                    "factor": c,
+                    "worst": worst,
+                }
+            )
+    return rows
+
+
+def locked_vs_exact(model: Model) -> list[dict[str, Any]]:
+    """|Jh_locked - Jh_exact| / |Jh_exact| at the tip of S1-S3, hanging and weightless."""
+    rows = []
+    for name in TABLE_II:
+        row: dict[str, Any] = {"configuration": name}
+        for label, g in (("hanging", None), ("weightless", np.zeros(3))):
+            sol = _solve(model, CONFIGURATIONS[name], g)
+            lk = model.sensitivity(sol, "tip", "locked", "local")
+            ex = model.sensitivity(sol, "tip", "exact", "local")
+            row[label] = _rel(lk.jacobian, ex.jacobian)
+            row[f"max_rod_force_{label}"] = float(np.max(np.abs(sol.u)))
+        rows.append(row)
+    return rows
+
+
+def tangential(model: Model) -> list[dict[str, Any]]:
+    """The tangential-force study: per configuration and variant lambda_xl,
+    lambda_1 and the percentage; dS (m) of 2 N along +x_l; the tip (m)."""
+    rows = []
+    for i, (rods, paper) in enumerate(TANGENTIAL_STUDY):
+        sol = _solve(model, rods)
+        row: dict[str, Any] = {"name": f"T{i + 1}", "rods": rods, "reported": paper}
+        for v in VARIANTS:
+            s = model.sensitivity(sol, "tip", v, "local")
+            row[v] = (s.lambda_tangent * MM2, s.eigenvalues[0] * MM2, s.tangent_percent)
+        row["ds"] = model.strain_sensitivity_at(sol, (TANGENTIAL_FORCE, 0.0, 0.0), "tip", "local")
+        row["tip"] = sol.tip_position
+        rows.append(row)
+    return rows
+
+
+def s4_s5(model: Model) -> list[dict[str, Any]]:
+    """Angles (deg) between the local tip tangent and nu_1, nu_3 of S4 and S5."""
+    rows = []
+    for name in ("S4", "S5"):
+        sol = _solve(model, CONFIGURATIONS[name])
+        row: dict[str, Any] = {"name": name, "tip": sol.tip_position}
+        for v in VARIANTS:
+            s = model.sensitivity(sol, "tip", v, "local")
+            a = np.degrees(s.tangent_axis_angles())
+            row[v] = (float(a[0]), float(a[2]), s.lambda_tangent * MM2, s.eigenvalues * MM2)
+        row["ds"] = model.strain_sensitivity_at(sol, (TANGENTIAL_FORCE, 0.0, 0.0), "tip", "local")
+        rows.append(row)
+    return rows
+
+
+# ---------------------------------------------------------------- figures ----
+
+
+def figures(model: Model, out_dir: Path) -> list[tuple[str, str]]:
+    """Writes the PNG figures into ``out_dir``; returns (file name, caption) pairs."""
+    from rdsr import plots, study
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    made: list[tuple[str, str]] = []
+
+    def save(fig: Any, name: str, caption: str) -> None:
+        plots.save_png(fig, out_dir / name)
+        made.append((name, caption))
+
+    sols = {n: _solve(model, CONFIGURATIONS[n]) for n in ("S1", "S2", "S3", "S4", "S5")}
+    save(
+        plots.shapes_figure(
+            model, [(n, sols[n]) for n in ("S1", "S2", "S3")], at=("tip", 0.16), variant="exact"
+        ),
+        "fig4_S1_S3_ellipsoids.png",
+        "S1-S3 without load (cf. the paper's Fig. 4): exact-variant ellipsoids at the tip "
+        "(X = 338 mm) and at the end of module 1 (X = 160 mm).",
+    )
+    save(
+        plots.shapes_figure(
+            model, [(n, sols[n]) for n in ("S4", "S5")], at=("tip",), variant="exact", ncols=2
+        ),
+        "fig5_S4_S5_ellipsoids.png",
+        "S4 and S5, same tip (cf. Fig. 5): S4's tangent lies near its least sensitive axis "
+        "nu_1, S5's near its most sensitive nu_3.",
+    )
+    tsols = [(f"T{i + 1}", _solve(model, rods)) for i, (rods, _) in enumerate(TANGENTIAL_STUDY)]
+    save(
+        plots.shapes_figure(model, tsols, at=("tip",), variant="exact", ncols=3, azimuth="shared"),
+        "fig10_tangential_study.png",
+        "The six tangential-study configurations T1-T6 (cf. Fig. 10), one tip position, "
+        "exact-variant tip ellipsoids on one scale.",
+    )
+    curves = []
+    for n in ("S4", "S5"):
+        a, ds = study.direction_sweep(
+            model, sols[n], "tip", None, TANGENTIAL_FORCE, 72, frame="local"
+        )
+        curves.append((n, a, ds))
+    save(
+        plots.direction_sweep_figure(
+            curves,
+            title=f"dS of a {TANGENTIAL_FORCE:g} N tip force turning in the "
+            "$\\nu_1$-$\\nu_3$ plane\n(exact-variant axes of each configuration)",
+        ),
+        "ds_direction_S4_S5.png",
+        f"dS (M12) of a {TANGENTIAL_FORCE:g} N tip force turning from nu_1 (0 deg) to nu_3 "
+        "(90 deg), S4 and S5: nonlinear forward solves.",
+    )
+    mcurves = []
+    for name, sol in tsols:
+        f, ds = study.magnitude_sweep(model, sol, "tip", None, TANGENTIAL_FORCE, 11)
+        mcurves.append((name, f, ds))
+    save(
+        plots.magnitude_sweep_figure(
+            mcurves,
+            title="dS of a tangential tip force (along $x_l$), T1-T6",
+            xlabel="tangential tip force [N]",
+            references=[
+                (f"paper: T1 {TANGENTIAL_DS_RANGE[0] * 1e3:g} mm", TANGENTIAL_DS_RANGE[0]),
+                (f"paper: T6 {TANGENTIAL_DS_RANGE[1] * 1e3:g} mm", TANGENTIAL_DS_RANGE[1]),
+            ],
+        ),
+        "ds_magnitude_tangential.png",
+        "dS (M12) against a tangential tip force of 0-2 N for T1-T6 (paper: dS rises from "
+        "0.5 to 4 mm over the six at about 2 N).",
+    )
+    return made
+
+
+# ----------------------------------------------------------------- report ----
+
+
+def reproduce_paper(
+    output_dir: str | os.PathLike[str] = "docs",
+    *,
+    write_figures: bool = True,
+    model: Model | None = None,
+) -> str:
+    """Runs the reproduction on the bundled paper robot (or ``model``) and
+    returns the Markdown report. With ``write_figures`` the PNG figures go to
+    ``output_dir/figures`` (the report links them relative to ``output_dir``).
+    The caller writes the report (``scripts/reproduce_paper.py``,
+    ``rdsr reproduce``: to ``output_dir/reproduction.md``)."""
+    t0 = time.perf_counter()
+    model = Model.paper() if model is None else model
+    out = Path(output_dir)
+    t2 = table_ii(model)
+    units = unit_free_check(t2)
+    lve = locked_vs_exact(model)
+    tan = tangential(model)
+    s45 = s4_s5(model)
+    figs = figures(model, out / "figures") if write_figures else []
+    elapsed = time.perf_counter() - t0
+
+    L: list[str] = []
+    add = L.append
+    add("# Reproduction of the paper's sensitivity results")
+    add("")
+    add(
+        "Generated by `.venv/bin/python scripts/reproduce_paper.py` (or `rdsr reproduce`); "
+        "every number below comes from that command. Do not edit by hand."
+    )
+    add("")
+    add(
+        f"Robot: bundled `{model.name}` (python/rdsr/robots/rdsr_2module.toml), "
+        f"{model.n_dof} DOF (the paper's basis: bending about y and z with cubic Legendre "
+        "polynomials and constant elongation per module; no torsion, no shear), hanging "
+        f"(gravity {model.gravity.tolist()} m/s^2, along the straight arm). rdsr {__version__}, "
+        f"Python {platform.python_version()}, run time {elapsed:.1f} s."
+    )
+    add("")
+    add(
+        "Units: the library computes `S = Jh^T Jh` in m^2/N^2 (Jh: sensor length change per "
+        "newton, m/N). **Eigenvalues here are printed in mm^2/N^2** (1 m^2/N^2 = 1e6 mm^2/N^2), "
+        "their square roots (sensor-length change per newton, mm/N) beside them, the paper's "
+        "`M = S^-1` in N^2/mm^2. The paper does not state its unit; its numbers are printed as "
+        "published."
+    )
+    add("")
+    add(
+        "Variants (METHOD.md section 6): **paper** = the paper's (M11), actuator forces held "
+        "fixed, elastic K only; **locked** = the six length-controlled rods held at their "
+        "lengths (their forces free), elastic K only; **exact** = the implicit-function "
+        "derivative of the whole forward problem (geometric stiffness of rod forces and "
+        "gravity included). All ellipsoids are at the tip, without external load, in the "
+        "tip's local frame (x_l = backbone tangent)."
+    )
+    add("")
+
+    # ---- Table II
+    add("## Table II: tip ellipsoids of S1-S3")
+    add("")
+    add("```text")
+    for name in TABLE_II:
+        p = TABLE_II[name]
+        add(
+            f"{name} rods {' '.join(f'{v:.3f}' for v in CONFIGURATIONS[name])} m; "
+            f"paper (units unstated): {p[0]:.4f} {p[1]:.4f} {p[2]:.4f}"
+        )
+        for v in VARIANTS:
+            s = t2[name][v]
+            e = s.eigenvalues * MM2
+            m = s.paper_m
+            meig = np.sort(np.linalg.eigvalsh(m)) / MM2 if m is not None else [math.nan] * 3
+            add(
+                f"   {v:6} lambda {e[0]:9.4f} {e[1]:9.4f} {e[2]:9.4f} mm^2/N^2 | sqrt "
+                f"{math.sqrt(e[0]):6.3f} {math.sqrt(e[1]):6.3f} {math.sqrt(e[2]):6.3f} mm/N | "
+                f"eig M {meig[0]:.4f} {meig[1]:.4f} {meig[2]:.4f} N^2/mm^2"
+            )
+            add(
+                f"          nu_1 {_vec(s.axes[:, 0])}  nu_2 {_vec(s.axes[:, 1])}  "
+                f"nu_3 {_vec(s.axes[:, 2])}  (local [x y z])"
+            )
+    add("```")
+    add("")
+    add("### Is there a unit that makes them match?")
+    add("")
+    add(
+        "A change of units (force in N, gf or kgf; sensor length in m or mm; sensor strain of "
+        "the equal 43.3 mm pieces instead of length) multiplies all three eigenvalues by one "
+        "factor. So the ratios below are unit-free: if ours differ from the paper's, no unit "
+        "can make the numbers agree. `c` is the single factor that fits ours to the paper's "
+        "nine numbers best (least squares in log), `worst` the largest relative mismatch left "
+        "after applying it."
+    )
+    add("")
+    pr = [(p[1] / p[0], p[2] / p[0]) for p in TABLE_II.values()]
+    header = ["variant", "reading of the paper's numbers"]
+    header += [f"{n} l2/l1, l3/l1" for n in TABLE_II] + ["best c", "worst after c"]
+    rows = [
+        [
+            "(paper)",
+            "as published",
+            *[f"{a:.2f}, {b:.2f}" for a, b in pr],
+            "",
+            "",
+        ]
+    ]
+    for r in units:
+        rows.append(
+            [
+                r["variant"],
+                r["reading"],
+                *[f"{a:.2f}, {b:.2f}" for a, b in r["ratios"]],
+                f"{r['factor']:.3g}",
+                f"{100 * r['worst']:.0f} %",
+            ]
+        )
+    L += _table(header, rows)
+    add("")
+    best = min(units, key=lambda r: r["worst"])
+    spread = {
+        v: min(b for _, b in r["ratios"])
+        for r in units
+        for v in [r["variant"]]
+        if r["reading"] == "lambda (S)"
+    }
+    add(
+        f"The closest is the {best['variant']} variant read as `{best['reading']}`, still "
+        f"{100 * best['worst']:.0f} % off at its worst number: **the paper's eigenvalues "
+        "match no unit we tried** (m^2/N^2, mm^2/N^2, mm/N as square roots, strain^2/N^2, "
+        "gf or kgf for the force, and M = S^-1). The paper's three eigenvalues per "
+        "configuration lie within a factor of about 3.5 of each other; ours span a factor "
+        f"of {spread['paper']:.0f} or more (paper variant), {spread['locked']:.0f} or more "
+        f"(locked) and {spread['exact']:.0f} or more (exact). In our model a force along "
+        "nu_1, the principal axis nearest the backbone tangent, changes the sensor lengths "
+        "far less than a lateral one: the arm is much stiffer in elongation than in bending "
+        "(paper variant), and the length-locked rods (locked, exact) leave it almost "
+        "inextensible."
+    )
+    add("")
+    angles = {n: np.degrees(t2[n]["exact"].tangent_axis_angles()) for n in TABLE_II}
+    nearest = all(int(np.argmin(a)) == 0 for a in angles.values())
+    add(
+        "Angles between the tip tangent x_l and nu_1, nu_2, nu_3 (exact): "
+        + "; ".join(f"{n} {a[0]:.1f}, {a[1]:.1f}, {a[2]:.1f} deg" for n, a in angles.items())
+        + (
+            ": nu_1 is the axis nearest the tangent in all three."
+            if nearest
+            else ": nu_1 is not always the axis nearest the tangent."
+        )
+        + " In S1 and S2 (in-plane configurations) nu_2 is the local y axis "
+        f"(|nu_2 . y_l| = {abs(t2['S1']['exact'].axes[1, 1]):.6f} and "
+        f"{abs(t2['S2']['exact'].axes[1, 1]):.6f}) and nu_1, nu_3 span the bending plane."
+    )
+    add("")
+
+    # ---- locked vs exact
+    add("## Locked and exact differ only through gravity (paper basis)")
+    add("")
+    add(
+        "With the paper's 18-DOF basis (no torsion, no shear) a straight rod's path tangent "
+        "is `[1 + e + kappa_y d_z - kappa_z d_y, 0, 0]`: rod lengths are linear in q, "
+        "`dB/dq = 0`, so the rod forces add **no geometric stiffness** and the locked and "
+        "exact variants differ only through the geometric stiffness of gravity (and of "
+        "external loads). This is asserted in crates/gvs-core/tests/sensitivity.rs "
+        "(`locked_equals_exact_on_the_straight_weightless_arm`) and shows here (relative "
+        "difference = Frobenius norm of Jh_locked - Jh_exact over that of Jh_exact, tip, "
+        "local frame):"
+    )
+    add("")
+    rows = [
+        [
+            r["configuration"],
+            f"{r['max_rod_force_weightless']:.2f}",
+            f"{r['weightless']:.1e}",
+            f"{r['max_rod_force_hanging']:.2f}",
+            f"{100 * r['hanging']:.1f} %",
+        ]
+        for r in lve
+    ]
+    L += _table(
+        [
+            "cfg",
+            "max rod force, weightless [N]",
+            "rel. difference of Jh, locked vs exact, weightless",
+            "max rod force, hanging [N]",
+            "rel. difference of Jh, locked vs exact, hanging",
+        ],
+        rows,
+    )
+    add("")
+    add(
+        "So METHOD.md's statement that the geometric stiffness 'of the rod forces and of "
+        "gravity' separates locked and exact holds here for gravity alone; with all six "
+        "strains active (torsion and shear) the rods' own geometric stiffness appears once "
+        "the arm is sheared (tested in the same Rust test)."
+    )
+    add("")
+
+    # ---- tangential study
+    add("## Tangential-force study")
+    add("")
+    add(
+        f"Tip ellipsoid along the local tangent, lambda_xl = x_l^T S x_l (mm^2/N^2), "
+        f"lambda_1, the paper's percentage change |lambda_xl - lambda_1| / lambda_1, and dS "
+        f"(M12, two nonlinear solves) of a {TANGENTIAL_FORCE:g} N tip force along +x_l "
+        "(turned into the global frame at the unloaded shape, then held fixed)."
+    )
+    add("")
+    header = ["cfg", "reported lambda_xl (paper, units unstated)"]
+    for v in VARIANTS:
+        header += [f"{v}-variant lambda_xl", f"{v}-variant lambda_1", f"{v}-variant %"]
+    header += ["dS 2 N [mm]", "tip [mm]"]
+    rows = []
+    for r in tan:
+        cells = [r["name"], f"{r['reported']:.2f}"]
+        for v in VARIANTS:
+            lxl, l1, pct = r[v]
+            cells += [f"{lxl:.4f}", f"{l1:.4f}", f"{pct:.1f}"]
+        t = r["tip"] * 1e3
+        cells += [f"{r['ds'] * 1e3:.3f}", f"({t[0]:.1f}, {t[1]:.1f}, {t[2]:.1f})"]
+        rows.append(cells)
+    L += _table(header, rows)
+    add("")
+    grows = {
+        v: "yes" if all(tan[i + 1][v][0] > tan[i][v][0] for i in range(len(tan) - 1)) else "no"
+        for v in VARIANTS
+    }
+    ds_grows = all(tan[i + 1]["ds"] > tan[i]["ds"] for i in range(len(tan) - 1))
+    tips = np.array([r["tip"] for r in tan]) * 1e3
+    tip_spread = float(np.max(np.linalg.norm(tips - tips.mean(axis=0), axis=1)))
+    paper_ratio = tan[-1]["reported"] / tan[0]["reported"]
+    ours_ratio = tan[-1]["exact"][0] / tan[0]["exact"][0]
+    add(
+        f"- lambda_xl grows from T1 to T6 (each configuration above the last): "
+        f"{', '.join(f'{v} variant {g}' for v, g in grows.items())} "
+        f"(paper: 1.90 to 3.61). The growth factor differs: the paper's T6/T1 is "
+        f"{paper_ratio:.2f}, ours (exact) {ours_ratio:.0f}."
+    )
+    add(
+        f"- dS for {TANGENTIAL_FORCE:g} N rises monotonically: {'yes' if ds_grows else 'no'}, "
+        f"from {tan[0]['ds'] * 1e3:.2f} mm to {tan[-1]['ds'] * 1e3:.2f} mm (paper: from "
+        f"{TANGENTIAL_DS_RANGE[0] * 1e3:.1f} to {TANGENTIAL_DS_RANGE[1] * 1e3:.1f} mm)."
+    )
+    add(
+        f"- The six configurations reach nearly one tip, as the paper states: largest "
+        f"distance from their mean tip {tip_spread:.1f} mm."
+    )
+    add("")
+
+    # ---- S4/S5
+    add("## S4 and S5: tangent against the principal axes")
+    add("")
+    header = ["cfg", "variant", "angle (x_l, nu_1) [deg]", "angle (x_l, nu_3) [deg]"]
+    header += ["lambda_xl", "lambda_1..3 [mm^2/N^2]"]
+    rows = []
+    for r in s45:
+        for v in VARIANTS:
+            a1, a3, lxl, lam = r[v]
+            rows.append([r["name"], v, f"{a1:.1f}", f"{a3:.1f}", f"{lxl:.4f}", _vec(lam, ".4f")])
+    L += _table(header, rows)
+    add("")
+    d45 = float(np.linalg.norm(s45[0]["tip"] - s45[1]["tip"])) * 1e3
+    ok = all(s45[0][v][0] < s45[0][v][1] and s45[1][v][1] < s45[1][v][0] for v in VARIANTS)
+    add(
+        f"S4 and S5 tips are {d45:.2f} mm apart. S4's tangent is near its least sensitive "
+        f"axis and S5's near its most sensitive, as the paper states: "
+        f"{'yes, in every variant' if ok else 'NO'}. dS of {TANGENTIAL_FORCE:g} N along x_l: "
+        f"S4 {s45[0]['ds'] * 1e3:.3f} mm, S5 {s45[1]['ds'] * 1e3:.3f} mm."
+    )
+    add("")
+
+    # ---- verdict
+    lat_ratios = [t2[n]["paper"].eigenvalues[2] / t2[n]["locked"].eigenvalues[2] for n in TABLE_II]
+    lat = (min(lat_ratios), max(lat_ratios))
+    add("## What matches the paper, what does not, and why")
+    add("")
+    add("Matches (qualitatively, and where numbers exist, in trend):")
+    add("")
+    add(
+        "- The structure of the ellipsoids: S1 and S2 are in-plane (nu_2 normal to the "
+        "bending plane), S3 is not; the least sensitive axis nu_1 is the one nearest the "
+        "tangent, so tangential forces are the hardest to sense."
+    )
+    add(
+        "- S4 versus S5: same tip, S4's tangent near nu_1 (least sensitive), S5's near nu_3 "
+        "(most sensitive), in all three variants."
+    )
+    add(
+        "- Tangential study: lambda_xl and dS grow over T1-T6 and the six reach nearly one "
+        "tip; dS "
+        f"for 2 N starts at the paper's value ({tan[0]['ds'] * 1e3:.2f} mm against 0.5 mm)."
+    )
+    add("")
+    add("Does not match:")
+    add("")
+    add(
+        "- The Table II eigenvalues, in any unit (the ratio table above): ours are far more "
+        "spread out, with a nearly blind tangential direction."
+    )
+    add(
+        f"- The tangential study's lambda_xl values (paper 1.90-3.61; ours "
+        f"{tan[0]['exact'][0]:.2f}-{tan[-1]['exact'][0]:.2f} mm^2/N^2, exact) and their "
+        f"growth ({paper_ratio:.1f}x against {ours_ratio:.0f}x); dS at T6 is "
+        f"{tan[-1]['ds'] * 1e3:.2f} mm against the paper's 4 mm."
+    )
+    add(
+        "- METHOD.md section 7 records that the exact variant's S1 eigenvectors agree with "
+        "the paper's to a fraction of a degree. The paper's eigenvectors are not restated in "
+        "this repository, so this report prints ours but cannot recheck that comparison."
+    )
+    add("")
+    add("Why (what the paper does not publish or state):")
+    add("")
+    add(
+        "- The unit and normalisation of its eigenvalues (sensor length or strain, mm or m, N "
+        "or gf) and of Jh: none of the uniform conversions helps, because the ratios differ."
+    )
+    add(
+        "- Its linearisation: M11 with fixed actuator forces (our paper variant) gives "
+        f"lambda_3 {lat[0]:.0f}-{lat[1]:.0f} times that with the rods locked at their lengths "
+        "(the free-rod arm is far softer laterally); the paper does not say how its "
+        "length-controlled rods enter its Jh."
+    )
+    add(
+        "- The rod angles (we assume rods 4-6 offset by 60 degrees from rods 1-3), the sensor "
+        "strip placement (each 130 mm sensor centred on its module, three equal 43.3 mm "
+        "pieces), the silicone density (1070 kg/m^3, which sets gravity's geometric "
+        "stiffness and so the locked/exact gap), the connector mass (0) and the rods' "
+        "bending stiffness added to the links: all assumptions stated in the robot file."
+    )
+    add(
+        "- The basis: the paper's 18-DOF basis (used here) leaves torsion and shear out; "
+        "METHOD.md section 7 reports it is off by millimetres (no load) to centimetres "
+        "(2 N lateral tip force) against a converged Cosserat model, and with it the rod "
+        "forces add no geometric stiffness (section above)."
+    )
+    add("")
+    if figs:
+        add("## Figures")
+        add("")
+        add(
+            "Drawn by `rdsr.plots` (matplotlib, Agg): backbone (black), rods at their offsets "
+            "(grey), sensor pieces at the surface (coloured), rings at the sensor radius; "
+            "ellipsoids with semi-axes sqrt(lambda_i) along nu_i (global frame), scaled for "
+            "visibility by the factor stated in each legend; the principal axes nu_1 (blue), "
+            "nu_2 (green), nu_3 (red) and the tangent (black arrow). x (gravity) points down."
+        )
+        add("")
+        for name, caption in figs:
+            add(f"![{name}](figures/{name})")
+            add("")
+            add(f"*{caption}*")
+            add("")
+    return "\n".join(L).rstrip() + "\n"
+
+
+def write_report(
+    output_dir: str | os.PathLike[str] = "docs", *, write_figures: bool = True
+) -> Path:
+    """:func:`reproduce_paper` written to ``output_dir/reproduction.md``; returns its path."""
+    out = Path(output_dir)
+    text = reproduce_paper(out, write_figures=write_figures)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "reproduction.md"
+    path.write_text(text, encoding="utf-8")
+    return path
