@@ -1,6 +1,12 @@
 """The ``rdsr`` command.
 
-    rdsr demo
+    rdsr demo [--out DIR]
+    rdsr configurations
+    rdsr estimate --robot FILE --log IN.csv|IN.mcap --out OUT.csv|OUT.mcap [--calibration FILE]
+                  [--force-points tip,0.16] [--sensor-sigma M] [--actuator-sigma M]
+                  [--prior-sigma N] [--force-model free|orthogonal] [--chunk-rows N] [--quiet]
+    rdsr calibrate --data CAL.csv --out TABLE.toml [--robot FILE] [--kind strain|length]
+                   [--r0 OHM]
     rdsr simulate --robot FILE --rod-lengths a,b,c,... [--tip-force fx,fy,fz] [--json]
     rdsr noise-study [--trials N] [--seed S] [--json]
     rdsr sensitivity (--config NAME | --rod-lengths a,b,...) [--at X,...] [--variant V]
@@ -85,6 +91,98 @@ def _demo(args: argparse.Namespace) -> int:
             f"{failed} of {len(CONFIGURATIONS)} configurations failed to converge", file=sys.stderr
         )
         return EXIT_NOT_CONVERGED
+    return EXIT_OK
+
+
+def _demo_all(args: argparse.Namespace) -> int:
+    """The main job: the configurations table, then the simulated trajectory experiment."""
+    code = _demo(args)
+    print()
+    from rdsr import demo
+
+    return max(code, demo.main(args.out))
+
+
+def _model_from(path: str | None) -> Model:
+    return Model.paper() if path is None else Model.from_toml(path)
+
+
+def _estimate(args: argparse.Namespace) -> int:
+    from rdsr.batch import estimate_log, print_progress
+    from rdsr.calibration import Calibration
+
+    model = _model_from(args.robot)
+    if args.calibration:
+        cal = Calibration.from_toml(args.calibration, robot=model)
+    else:
+        cal = Calibration.from_model(args.robot or model, r0=args.r0)
+    points: list[ArcLength] = list(args.force_points)
+    summary = estimate_log(
+        model,
+        args.log,
+        args.out,
+        calibration=cal,
+        force_points=points,
+        sensor_sigma=args.sensor_sigma,
+        actuator_sigma=args.actuator_sigma,
+        force_prior_sigma=args.prior_sigma,
+        force_model=args.force_model,
+        chunk_rows=args.chunk_rows,
+        progress=None if args.quiet else print_progress(),
+    )
+    if not args.quiet:
+        sys.stderr.write("\n")
+    print(f"rdsr estimate: {args.log} -> {args.out}")
+    print(f"  {summary}")
+    return EXIT_OK if summary.failures == 0 else EXIT_NOT_CONVERGED
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    import csv
+    import warnings
+
+    from rdsr.calibration import Calibration, fit_sensor, robot_sensor_rest_lengths
+
+    rest = robot_sensor_rest_lengths(args.robot or Model.paper())
+    samples: dict[str, tuple[list[float], list[float]]] = {}
+    with open(args.data, newline="") as f:
+        reader = csv.DictReader(f)
+        value_col = "strain" if args.kind == "strain" else "length"
+        need = {"sensor", "resistance", value_col}
+        found = set(reader.fieldnames or [])
+        if not need <= found:
+            raise ValueError(f"{args.data}: expected columns {sorted(need)}, found {sorted(found)}")
+        for line, row in enumerate(reader, start=2):
+            try:
+                r, v = float(row["resistance"]), float(row[value_col])
+            except ValueError:
+                raise ValueError(
+                    f"{args.data}: line {line}: resistance {row['resistance']!r} or "
+                    f"{value_col} {row[value_col]!r} is not a number"
+                ) from None
+            samples.setdefault(row["sensor"], ([], []))
+            samples[row["sensor"]][0].append(r)
+            samples[row["sensor"]][1].append(v)
+    unknown = sorted(set(samples) - set(rest))
+    if unknown:
+        raise ValueError(f"{args.data}: sensors {unknown} are not sensors of the robot")
+    fits = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for name, (r, v) in samples.items():
+            fits.append(fit_sensor(name, r, v, r0=args.r0, kind=args.kind, rest_length=rest[name]))
+    table = Calibration([f.calibration for f in fits])
+    table.to_toml(args.out)
+    print(f"rdsr calibrate: {len(fits)} sensors from {args.data} -> {args.out}")
+    print("  sensor          a           b           c      R0 (ohm)    R^2   monotonic")
+    for fit in fits:
+        c = fit.calibration
+        print(
+            f"  {c.name:8} {c.a:10.4f} {c.b:10.4f} {c.c:10.5f} {c.r0:10.3f} "
+            f"{fit.r_squared:7.4f}   {'yes' if fit.monotonic else 'NO'}"
+        )
+    for w in caught:
+        print(f"  warning: {w.message}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -310,8 +408,56 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rdsr", description="Statics of rod-driven continuum robots (GVS Cosserat model)."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="solve the paper's configurations S1..S7 on the paper robot")
-    demo.set_defaults(func=_demo)
+    demo = sub.add_parser(
+        "demo",
+        help="the main job: configurations S1..S7, then the simulated trajectory experiment",
+    )
+    demo.add_argument(
+        "--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)"
+    )
+    demo.set_defaults(func=_demo_all)
+    conf = sub.add_parser("configurations", help="solve the paper's configurations S1..S7")
+    conf.set_defaults(func=_demo)
+    est = sub.add_parser("estimate", help="estimate shape and forces for every row of a log")
+    est.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
+    est.add_argument("--log", required=True, metavar="IN", help="input log (.csv or .mcap)")
+    est.add_argument("--out", required=True, metavar="OUT", help="output (.csv or .mcap)")
+    est.add_argument(
+        "--calibration", metavar="FILE", help="calibration table (TOML; default: the robot's)"
+    )
+    est.add_argument(
+        "--r0",
+        type=float,
+        default=None,
+        metavar="OHM",
+        help="rest resistance for the robot's table",
+    )
+    est.add_argument(
+        "--force-points",
+        type=_points,
+        default=["tip"],
+        metavar="X,...",
+        help="force points: arc lengths in m or 'tip' (default tip)",
+    )
+    est.add_argument("--sensor-sigma", type=float, default=5e-4, metavar="M", help="m (5e-4)")
+    est.add_argument("--actuator-sigma", type=float, default=None, metavar="M", help="m (exact)")
+    est.add_argument("--prior-sigma", type=float, default=None, metavar="N", help="force prior")
+    est.add_argument("--force-model", choices=["free", "orthogonal"], default="free")
+    est.add_argument("--chunk-rows", type=int, default=1000, metavar="N", help="rows per chunk")
+    est.add_argument("--quiet", action="store_true", help="no progress line")
+    est.set_defaults(func=_estimate)
+    cal = sub.add_parser("calibrate", help="fit sensor calibrations and save the table")
+    cal.add_argument(
+        "--data",
+        required=True,
+        metavar="CAL.csv",
+        help="columns sensor, resistance (ohm) and strain (or length, m)",
+    )
+    cal.add_argument("--out", required=True, metavar="TABLE.toml", help="calibration table")
+    cal.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
+    cal.add_argument("--kind", choices=["strain", "length"], default="strain")
+    cal.add_argument("--r0", type=float, default=None, metavar="OHM", help="rest resistance")
+    cal.set_defaults(func=_calibrate)
     sim = sub.add_parser("simulate", help="forward statics of one configuration")
     sim.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
     act = sim.add_mutually_exclusive_group(required=True)
