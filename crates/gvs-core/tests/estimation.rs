@@ -6,10 +6,11 @@ use gvs_core::estimation::{Estimate, Estimator, EstimatorSettings, ForceModel, T
 use gvs_core::{LoadSpec, Model, SolveOptions, StaticSolution};
 use nalgebra::Vector3;
 
-const PAPER: &str = include_str!("../../../python/rdsr/robots/rdsr_2module.toml");
-const S5: [f64; 6] = [0.145, 0.16, 0.16, 0.33, 0.295, 0.33];
-const S6: [f64; 6] = [0.16, 0.16, 0.16, 0.32, 0.32, 0.32];
-const S7: [f64; 6] = [0.15, 0.163, 0.163, 0.319, 0.313, 0.319];
+mod common;
+use common::PAPER;
+const S5: [f64; 6] = common::CONFIGURATIONS[4].1;
+const S6: [f64; 6] = common::CONFIGURATIONS[5].1;
+const S7: [f64; 6] = common::CONFIGURATIONS[6].1;
 
 fn model() -> Model {
     Model::from_toml_str(PAPER).unwrap()
@@ -148,15 +149,20 @@ fn prior_holds_the_unobservable_tangential_direction() {
     for i in 1..3 {
         assert!((e.forces_local[0][i] - f_true[i]).abs() < 0.03, "local axis {i}: {:?}", e.forces_local[0]);
     }
-    // Without the prior the problem is not determined: a clear error.
+    // Without the prior only the data inform the tangent: its std must follow from
+    // information additivity, 1/s_data^2 = 1/s_post^2 - 1/s_prior^2 (within 20 %), or,
+    // where the normal matrix is singular to working precision, a clear error.
+    let s_post = e.force_std_local[0][0];
+    let s_data = 1.0 / (1.0 / (s_post * s_post) - 1.0 / (sf * sf)).sqrt();
     let mut bare = estimator(&model, &[model.length], |_| {});
     match bare.estimate(&truth.actuator_lengths, &truth.sensor_lengths, None) {
         Err(gvs_core::Error::InvalidArgument { message, .. }) => assert!(message.contains("observable"), "{message}"),
-        Ok(e) => assert!(
-            e.force_std_local[0][0] > 1e3,
-            "unobservable direction reported with std {:?}",
-            e.force_std_local[0]
-        ),
+        Ok(b) => {
+            let s = b.force_std_local[0][0];
+            println!("S6 without prior: tangential std {s:.3} N, from the prior run {s_data:.3} N");
+            assert!((s / s_data - 1.0).abs() < 0.2, "tangential std {s} vs {s_data}");
+            assert!(s > 5.0 * b.force_std_local[0][1].max(b.force_std_local[0][2]));
+        }
         Err(other) => panic!("unexpected {other}"),
     }
 }

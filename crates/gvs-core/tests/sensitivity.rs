@@ -9,18 +9,8 @@ use gvs_core::statics::sensor_jacobian;
 use gvs_core::{Error, LoadSpec, Model, SolveOptions, StaticSolution};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
-const PAPER: &str = include_str!("../../../python/rdsr/robots/rdsr_2module.toml");
-
-/// Rod readings of METHOD.md section 7 (m, rods 1..6).
-const CONFIGS: [(&str, [f64; 6]); 7] = [
-    ("S1", [0.15, 0.16, 0.16, 0.29, 0.32, 0.29]),
-    ("S2", [0.15, 0.145, 0.145, 0.31, 0.32, 0.31]),
-    ("S3", [0.145, 0.17, 0.14, 0.315, 0.325, 0.31]),
-    ("S4", [0.146, 0.144, 0.144, 0.269, 0.273, 0.269]),
-    ("S5", [0.145, 0.16, 0.16, 0.33, 0.295, 0.33]),
-    ("S6", [0.16, 0.16, 0.16, 0.32, 0.32, 0.32]),
-    ("S7", [0.15, 0.163, 0.163, 0.319, 0.313, 0.319]),
-];
+mod common;
+use common::{CONFIGURATIONS as CONFIGS, PAPER};
 
 /// The six tangential-force-study configurations of METHOD.md section 7 and the paper's lambda_xl.
 const TANGENTIAL: [([f64; 6], f64); 6] = [
