@@ -81,7 +81,7 @@ impl StrainBasis {
     }
 
     /// `Phi(X) q + xi*` with `q` the link's own coordinates.
-    #[inline]
+    #[inline(always)]
     pub fn strain<T: Real>(&self, b: &BasisPoint, q: &[T]) -> Vector6<T> {
         let mut xi = reference_strain::<T>();
         for c in 0..6 {
@@ -97,8 +97,8 @@ impl StrainBasis {
         xi
     }
 
-    /// `out += Phi(X)^T w * scale`.
-    #[inline]
+    /// `out += Phi(X)^T w`.
+    #[inline(always)]
     pub fn add_transpose<T: Real>(&self, b: &BasisPoint, w: &Vector6<T>, out: &mut [T]) {
         for c in 0..6 {
             if let Some(p) = self.orders[c] {

@@ -3,14 +3,18 @@
 //! geometric Jacobians, and the generalised external forces `Q_e` (M8) by a
 //! backward wrench recursion that uses the same Jacobian structure.
 //!
-//! Everything here is generic over [`Real`] so the tangent stiffness
-//! `dQ_e/dq` comes from the same code run on dual numbers.
+//! The exact tangent `dQ_e/dq` comes from a second-order (analytic) recursion,
+//! [`external_forces_tangent`]. The value code is generic over [`Real`], so the
+//! same `Q_e` code run on dual numbers gives a reference tangent
+//! (`statics::tangent_stiffness_dual`).
 
 use crate::basis::{BasisPoint, StrainBasis};
-use crate::lie::{ad_apply, ad_t_apply, exp, join, tangent, tangent_t_apply, Se3};
+use crate::lie::{
+    ad, ad_apply, ad_t_apply, ang, exp, join, lin, skew, tangent, tangent_coefficients, tangent_t_apply, Se3,
+};
 use crate::model::{ChainPoint, LinkKind, Model, Segment};
-use crate::scalar::Real;
-use nalgebra::{Matrix6xX, Vector3, Vector6};
+use crate::scalar::{Dual, Real};
+use nalgebra::{DMatrix, Matrix3, Matrix6, Matrix6xX, Vector3, Vector6};
 
 const SQRT3_12: f64 = 0.144_337_567_297_406_43; // sqrt(3) / 12
 
@@ -158,6 +162,21 @@ pub fn external_forces<T: Real>(
     loads: &[PointLoad],
     out: &mut [T],
 ) -> Vector6<T> {
+    external_forces_recorded(model, buf, q, gravity, loads, out, None)
+}
+
+/// [`external_forces`], also recording for every segment `j` the wrench
+/// `v_j = Ad_{exp Omega_j}^-T w_{j+1}` of the loads beyond its end, in the frame
+/// of its start node (the wrench its `T(Omega_j)^T` acts on).
+fn external_forces_recorded<T: Real>(
+    model: &Model,
+    buf: &ChainBuffer<T>,
+    q: &[T],
+    gravity: &Vector3<f64>,
+    loads: &[PointLoad],
+    out: &mut [T],
+    mut record: Option<&mut [Vector6<T>]>,
+) -> Vector6<T> {
     for o in out.iter_mut() {
         *o = T::zero();
     }
@@ -170,6 +189,9 @@ pub fn external_forces<T: Real>(
             LinkKind::Rigid(_) => None,
         };
         let v = buf.step[si].coad_inv_t_apply(&w_next);
+        if let Some(r) = record.as_deref_mut() {
+            r[si] = v;
+        }
         if let Some(s) = soft {
             let y = tangent_t_apply(&buf.omega[si], &v);
             add_s_transpose(&s.basis, &model.segment_basis[si], &buf.xi[si], seg.h, &y, &mut out[s.dof_offset..]);
@@ -203,6 +225,436 @@ pub fn external_forces<T: Real>(
         w_next = w;
     }
     w_next
+}
+
+/// Largest number of atoms of a step's `S` (two per active strain component).
+const MAX_ATOMS: usize = 12;
+/// Largest number of coordinates of a link.
+const MAX_LINK_DOF: usize = 6 * (crate::basis::MAX_ORDER + 1);
+
+/// Scratch of [`external_forces_tangent`], sized once for a model (no allocation per call).
+#[derive(Clone, Debug)]
+pub struct ExternalTangentBuffer {
+    /// `v_j` of every segment (see the backward recursion).
+    seg_wrench: Vec<Vector6<f64>>,
+    /// Columns of the body Jacobian `J` at the current node (n).
+    jac: Vec<Vector6<f64>>,
+    /// Per column: `U = sum_p h_p K_p` of the current segment's points (n).
+    u: Vec<Vector3<f64>>,
+    /// Columns of `T(Omega) S` of the current segment step (largest link basis).
+    ts_seg: Vec<Vector6<f64>>,
+    /// Per link column `a`: `P^T (T S)_a` summed over the current segment's steps,
+    /// so that the rows of `sum_k (T_k S_k)^T P_k J` are `l_a . J_c`.
+    l: Vec<Vector6<f64>>,
+    /// The own-link block of the current segment (column-major, `nl x nl`).
+    blk: Vec<f64>,
+}
+
+impl ExternalTangentBuffer {
+    /// Buffers sized for `model`.
+    pub fn new(model: &Model) -> Self {
+        let n = model.n_dof;
+        let nl = model
+            .links
+            .iter()
+            .filter_map(|l| match &l.kind {
+                LinkKind::Soft(s) => Some(s.basis.n_dof()),
+                LinkKind::Rigid(_) => None,
+            })
+            .max()
+            .unwrap_or(0);
+        Self {
+            seg_wrench: vec![Vector6::zeros(); model.segments.len()],
+            jac: vec![Vector6::zeros(); n],
+            u: vec![Vector3::zeros(); n],
+            ts_seg: vec![Vector6::zeros(); nl],
+            l: vec![Vector6::zeros(); nl],
+            blk: vec![0.0; nl * nl],
+        }
+    }
+}
+
+/// `Lambda(y)` with `ad_delta^T y = Lambda(y) delta`: `[[skew(y_a), skew(y_l)], [skew(y_l), 0]]`.
+#[inline]
+fn lambda_matrix(y: &Vector6<f64>) -> Matrix6<f64> {
+    let (a, l) = (skew(&ang(y)), skew(&lin(y)));
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&a);
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&l);
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&l);
+    m
+}
+
+/// For a step `Omega` and a fixed wrench `v`, what is needed to apply `T(Omega)`
+/// and `Z = d(T(Omega)^T v)/dOmega` to vectors, and `y = T(Omega)^T v`.
+///
+/// With `T = I + sum_i a_i(theta^2) ad^i` (`theta^2 = |w|^2`), `u_i = (ad^T)^i v` and
+/// `d u_i = Lambda(u_{i-1}) dOmega + ad^T d u_{i-1}`:
+/// `Z = Lambda(m_0) + ad^T (Lambda(m_1) + ad^T (Lambda(m_2) + ad^T Lambda(m_3)))`
+/// with `m_k = sum_{i>k} a_i u_{i-1-k}`, plus `2 (sum_i a_i' u_i) w^T` on the
+/// angular columns (`a_i' = da_i/d theta^2`, exact: the same closed form or series
+/// as `a_i`, differentiated).
+struct StepTangent {
+    om: Vector6<f64>,
+    a: [f64; 4],
+    m: [Vector6<f64>; 4],
+    g: Vector6<f64>,
+    y: Vector6<f64>,
+}
+
+impl StepTangent {
+    fn new(om: &Vector6<f64>, v: &Vector6<f64>) -> Self {
+        let w = ang(om);
+        let c = tangent_coefficients(Dual::<1>::variable(w.dot(&w), 0));
+        let a = [c[0].re, c[1].re, c[2].re, c[3].re];
+        let da = [c[0].eps[0], c[1].eps[0], c[2].eps[0], c[3].eps[0]];
+        let u1 = ad_t_apply(om, v);
+        let u2 = ad_t_apply(om, &u1);
+        let u3 = ad_t_apply(om, &u2);
+        let u4 = ad_t_apply(om, &u3);
+        let y = v + u1 * a[0] + u2 * a[1] + u3 * a[2] + u4 * a[3];
+        let m = [
+            v * a[0] + u1 * a[1] + u2 * a[2] + u3 * a[3],
+            v * a[1] + u1 * a[2] + u2 * a[3],
+            v * a[2] + u1 * a[3],
+            v * a[3],
+        ];
+        let g = (u1 * da[0] + u2 * da[1] + u3 * da[2] + u4 * da[3]) * 2.0;
+        Self { om: *om, a, m, g, y }
+    }
+
+    /// `T(Omega) = I + ad (a1 I + ad (a2 I + ad (a3 I + a4 ad)))`, column by column.
+    fn t_matrix(&self) -> Matrix6<f64> {
+        let a = &self.a;
+        let adm = ad(&self.om);
+        let mut x = adm * a[3];
+        for &ak in [a[2], a[1], a[0]].iter() {
+            for i in 0..6 {
+                x[(i, i)] += ak;
+            }
+            for c in 0..6 {
+                let col = ad_apply(&self.om, &x.column(c).into_owned());
+                x.set_column(c, &col);
+            }
+        }
+        for i in 0..6 {
+            x[(i, i)] += 1.0;
+        }
+        x
+    }
+
+    /// `Z`, column by column (`Lambda(m) e_k` is a column of `Lambda(m)`).
+    fn z_matrix(&self) -> Matrix6<f64> {
+        let mut x = lambda_matrix(&self.m[3]);
+        for m in [&self.m[2], &self.m[1], &self.m[0]] {
+            let lm = lambda_matrix(m);
+            for c in 0..6 {
+                let col = ad_t_apply(&self.om, &x.column(c).into_owned()) + lm.column(c);
+                x.set_column(c, &col);
+            }
+        }
+        let w = ang(&self.om);
+        for j in 0..3 {
+            for i in 0..6 {
+                x[(i, j)] += self.g[i] * w[j];
+            }
+        }
+        x
+    }
+}
+
+/// One soft step (a segment or a point's partial step) in "atom" form. Column
+/// `j` of `S = h/2 (Phi1 + Phi2) + c (ad_xi1 Phi2 - ad_xi2 Phi1)` is
+/// `Phi1_j A_{2i} + Phi2_j A_{2i+1}` for its component `comp_i` (the i-th active
+/// one) with the atoms `A_{2i} = (h/2 - c ad_xi2) e_comp`,
+/// `A_{2i+1} = (h/2 + c ad_xi1) e_comp`, `c = sqrt(3) h^2 / 12`; so `T S` and the
+/// own-link block `S^T M S` are computed on the (at most 12) atoms, not on the
+/// columns.
+struct SoftStep {
+    /// Number of atoms.
+    na: usize,
+    /// Strain component of each atom pair.
+    comp: [usize; MAX_ATOMS / 2],
+    /// `T(Omega) A_k`.
+    ta: [Vector6<f64>; MAX_ATOMS],
+    /// The own-link block on the atoms, `G` (`g[k][l]`, `na x na`): the block is
+    /// `C^T G C` with `S = A C`, `C` holding each column's two `Phi` values.
+    g: [[f64; MAX_ATOMS]; MAX_ATOMS],
+    /// Link columns `[start, end)` of each atom pair's component.
+    range: [(usize, usize); MAX_ATOMS / 2],
+    /// `Phi` at the step's first and second Gauss point, per link column.
+    phi: [[f64; MAX_LINK_DOF]; 2],
+    /// First atom of each link column.
+    atom: [usize; MAX_LINK_DOF],
+}
+
+impl SoftStep {
+    fn empty() -> Self {
+        Self {
+            na: 0,
+            comp: [0; MAX_ATOMS / 2],
+            ta: [Vector6::zeros(); MAX_ATOMS],
+            g: [[0.0; MAX_ATOMS]; MAX_ATOMS],
+            range: [(0, 0); MAX_ATOMS / 2],
+            phi: [[0.0; MAX_LINK_DOF]; 2],
+            atom: [0; MAX_LINK_DOF],
+        }
+    }
+
+    /// Atoms, `T A` and the block of `d(S^T T(Omega)^T v)/dq` at fixed `v`:
+    /// `S^T Z S + c (Phi2^T Lambda(y) Phi1 - Phi1^T Lambda(y) Phi2)`, `y = T^T v`.
+    fn fill(
+        &mut self,
+        basis: &StrainBasis,
+        b: &[BasisPoint; 2],
+        xi: &[Vector6<f64>; 2],
+        om: &Vector6<f64>,
+        h: f64,
+        v: &Vector6<f64>,
+    ) {
+        let c = SQRT3_12 * h * h;
+        let (ad1, ad2) = (ad(&xi[0]), ad(&xi[1]));
+        let st = StepTangent::new(om, v);
+        let lam = lambda_matrix(&st.y);
+        let mut atoms = [Vector6::zeros(); MAX_ATOMS];
+        // Columns are ordered by component, then degree (basis.rs).
+        self.na = 0;
+        let mut j = 0;
+        for (comp, order) in basis.orders.iter().enumerate() {
+            let Some(p) = *order else { continue };
+            let k = self.na;
+            let mut a1 = ad2.column(comp) * -c;
+            let mut a2 = ad1.column(comp) * c;
+            a1[comp] += 0.5 * h;
+            a2[comp] += 0.5 * h;
+            atoms[k] = a1;
+            atoms[k + 1] = a2;
+            self.comp[k / 2] = comp;
+            self.na += 2;
+            self.range[k / 2] = (j, j + p + 1);
+            for d in 0..=p {
+                self.atom[j] = k;
+                self.phi[0][j] = b[0].p[d];
+                self.phi[1][j] = b[1].p[d];
+                j += 1;
+            }
+        }
+        let na = self.na;
+        let (t, z) = (st.t_matrix(), st.z_matrix());
+        for l in 0..na {
+            self.ta[l] = t * atoms[l];
+            let za = z * atoms[l];
+            for k in 0..na {
+                self.g[k][l] = atoms[k].dot(&za);
+            }
+        }
+        // c (Phi2^T Lambda Phi1 - Phi1^T Lambda Phi2): rows of the second atom of a
+        // pair against columns of the first, and the opposite.
+        for ki in 0..na / 2 {
+            for kj in 0..na / 2 {
+                let x = c * lam[(self.comp[ki], self.comp[kj])];
+                self.g[2 * ki + 1][2 * kj] += x;
+                self.g[2 * ki][2 * kj + 1] -= x;
+            }
+        }
+    }
+
+    /// `x_k Phi1_j + x_{k+1} Phi2_j` for link column `j` (first atom `k`): column `j`
+    /// of `X C` for per-atom values `x` (e.g. `x = T A` gives `T S`).
+    #[inline]
+    fn combine<V>(&self, x: &[V], j: usize) -> V
+    where
+        V: Copy + core::ops::Mul<f64, Output = V> + core::ops::Add<Output = V>,
+    {
+        let k = self.atom[j];
+        x[k] * self.phi[0][j] + x[k + 1] * self.phi[1][j]
+    }
+
+    /// `blk += S^T G S` (column-major `nl x nl`), by blocks of component pairs.
+    fn expand(&self, nl: usize, blk: &mut [f64]) {
+        let pairs = self.na / 2;
+        for pj in 0..pairs {
+            let (j0, j1) = self.range[pj];
+            for pi in 0..pairs {
+                let (i0, i1) = self.range[pi];
+                let (g00, g01) = (self.g[2 * pi][2 * pj], self.g[2 * pi][2 * pj + 1]);
+                let (g10, g11) = (self.g[2 * pi + 1][2 * pj], self.g[2 * pi + 1][2 * pj + 1]);
+                let (p1, p2) = (&self.phi[0][i0..i1], &self.phi[1][i0..i1]);
+                for j in j0..j1 {
+                    let (v1, v2) = (self.phi[0][j], self.phi[1][j]);
+                    let (a, b) = (g00 * v1 + g01 * v2, g10 * v1 + g11 * v2);
+                    let col = &mut blk[j * nl + i0..j * nl + i1];
+                    for ((o, x1), x2) in col.iter_mut().zip(p1).zip(p2) {
+                        *o += a * x1 + b * x2;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Adds `scale * dQ_e/dq` (n x n, top-left block of `out`) of gravity and the
+/// point loads, exactly, and writes `Q_e` into `qe` ([`external_forces`]).
+/// Needs [`forward`] on `buf` for `q` first. Returns the base wrench as
+/// [`external_forces`] does.
+///
+/// Analytic second-order recursion. With `k` over the segment steps and the
+/// points' partial steps, `g_k` the node a step starts from, `J_k` the body
+/// Jacobian there, `S_k = dOmega_k/dq` and `C_k` the spatial wrench (about the
+/// global origin) of the dead loads beyond the step's end, the backward
+/// recursion computes `Q_e = sum_k S_k^T T_k^T v_k`, `v_k = Ad_{g_k}^T C_k`.
+/// Differentiating, `d Ad_g^T C = ad_delta^T v + Ad_g^T dC` with
+/// `delta = J_k dq` and `ad_delta^T v = Lambda(v) delta`, and `dC_k` is the
+/// moment of the dead forces about the moving points, `sum_p [dP_p x F_p; 0]`;
+/// since `sum_{k before p} S_k^T T_k^T Ad_{g_k}^T = J_p^T Ad_{g_p}^T` those
+/// terms gather per point:
+///
+/// `dQ_e/dq = sum_k [ d(S_k^T T_k^T v)/dq|_v + (T_k S_k)^T Lambda(v_k) J_k ] + sum_p K_p^T H_p K_p`
+///
+/// with, in the frame of the point's segment start node, `K_p = J_node + T_p S_p`,
+/// `H_p = [[skew(F) skew(r), -skew(F)], [0, 0]]`, `F` the point's force and `r`
+/// its position. One forward sweep carries `J`; each segment adds its rows
+/// (`L J`), its points' `J_ang^T U` and the own-link blocks. Cost
+/// O(segments n^2 + points n_link^2), no dual numbers.
+#[allow(clippy::too_many_arguments)]
+pub fn external_forces_tangent(
+    model: &Model,
+    buf: &ChainBuffer<f64>,
+    q: &[f64],
+    gravity: &Vector3<f64>,
+    loads: &[PointLoad],
+    sb: &mut ExternalTangentBuffer,
+    qe: &mut [f64],
+    scale: f64,
+    out: &mut DMatrix<f64>,
+) -> Vector6<f64> {
+    let base_wrench = external_forces_recorded(model, buf, q, gravity, loads, qe, Some(&mut sb.seg_wrench));
+    let n = model.n_dof;
+    for c in 0..n {
+        sb.jac[c] = Vector6::zeros();
+        sb.u[c] = Vector3::zeros();
+    }
+    let with_gravity = gravity.norm_squared() > 0.0;
+    let nr = out.nrows();
+    let mut step = SoftStep::empty();
+    // Columns [0, ncols) of J may be nonzero at the current node.
+    let mut ncols = 0;
+    for (si, seg) in model.segments.iter().enumerate() {
+        let soft = match &model.links[seg.link].kind {
+            LinkKind::Soft(s) => Some(s),
+            LinkKind::Rigid(_) => None,
+        };
+        let (offset, nl) = soft.map_or((0, 0), |s| (s.dof_offset, s.basis.n_dof()));
+        let ncols_next = if soft.is_some() { ncols.max(offset + nl) } else { ncols };
+        let ExternalTangentBuffer { jac, u, ts_seg, l, blk, seg_wrench } = &mut *sb;
+        let blk = &mut blk[..nl * nl];
+        // The segment step: its own-link block and L = (T S)^T Lambda(v).
+        if let Some(s) = soft {
+            let v = seg_wrench[si];
+            step.fill(&s.basis, &model.segment_basis[si], &buf.xi[si], &buf.omega[si], seg.h, &v);
+            blk.fill(0.0);
+            step.expand(nl, blk);
+            let lt = lambda_matrix(&v).transpose();
+            let mut la = [Vector6::zeros(); MAX_ATOMS];
+            for k in 0..step.na {
+                la[k] = lt * step.ta[k];
+            }
+            for a in 0..nl {
+                ts_seg[a] = step.combine(&step.ta, a);
+                l[a] = step.combine(&la, a);
+            }
+        }
+        // The points, in the node frame: force F, moment m, position r; with
+        // K_p = J + T_p S_p, their terms (T_p S_p)^T Lambda(v_p) J + K_p^T H_p K_p go to
+        // L (with P_p = Lambda(v_p) + H_p = [[skew(m) + skew(r) skew(F), 0], [skew(F), 0]],
+        // P_p^T x = [H_p x - m x x_a; 0]), to U (H_p K_p, for J^T H_p K_p) and to the
+        // own block ((T S)^T H_p (T S)). Only the top rows of H_p are nonzero:
+        // H_p x = F x (r x x_a - x_l).
+        let node_rt = buf.nodes[si].r.transpose();
+        let mut n_sum = Matrix3::<f64>::zeros();
+        let mut f_sum = Vector3::<f64>::zeros();
+        let mut has_points = false;
+        let mut point = |p: &ChainPoint, force: Vector3<f64>, moment: Vector3<f64>| {
+            has_points = true;
+            let (om, xi) = partial_step(model, p, q);
+            let gp = exp(&om);
+            let (f, m, r) = (node_rt * force, node_rt * moment, gp.p);
+            n_sum += skew(&f) * skew(&r);
+            f_sum += f;
+            if let Some(s) = soft {
+                let vp = join(&(m + r.cross(&f)), &f);
+                step.fill(&s.basis, &p.b, &xi, &om, p.a, &vp);
+                let (mut ha, mut pa) = ([Vector3::zeros(); MAX_ATOMS], [Vector3::zeros(); MAX_ATOMS]);
+                for k in 0..step.na {
+                    let x = step.ta[k];
+                    let xa = ang(&x);
+                    ha[k] = f.cross(&(r.cross(&xa) - lin(&x)));
+                    pa[k] = ha[k] - m.cross(&xa);
+                }
+                // (T S)^T H (T S).
+                for k in 0..step.na {
+                    let xa = ang(&step.ta[k]);
+                    for j in 0..step.na {
+                        step.g[k][j] += xa.dot(&ha[j]);
+                    }
+                }
+                step.expand(nl, blk);
+                for a in 0..nl {
+                    u[offset + a] += step.combine(&ha, a);
+                    l[a] += join(&step.combine(&pa, a), &Vector3::zeros());
+                }
+            }
+        };
+        if with_gravity {
+            let (a, b) = model.mass_ranges[si];
+            for mp in &model.mass_points[a..b] {
+                point(&mp.point, gravity * mp.mass, Vector3::zeros());
+            }
+        }
+        for ld in loads.iter().filter(|ld| ld.point.segment == si) {
+            point(&ld.point, ld.force, ld.moment);
+        }
+        let od = out.as_mut_slice();
+        // The link's own block, and its rows of L J.
+        for j in 0..nl {
+            let col = &mut od[(offset + j) * nr + offset..(offset + j) * nr + offset + nl];
+            for (o, v) in col.iter_mut().zip(&blk[j * nl..(j + 1) * nl]) {
+                *o += scale * v;
+            }
+        }
+        for c in 0..ncols {
+            let jc = jac[c] * scale;
+            let col = &mut od[c * nr + offset..c * nr + offset + nl];
+            for (o, la) in col.iter_mut().zip(&l[..nl]) {
+                *o += la.dot(&jc);
+            }
+        }
+        // U += (sum_p h_p) J, then J_ang^T U over rows [0, ncols), columns [0, ncols_next).
+        if has_points {
+            for c in 0..ncols {
+                let x = jac[c];
+                u[c] += n_sum * ang(&x) - f_sum.cross(&lin(&x));
+            }
+            for c in 0..ncols_next {
+                let uc = u[c] * scale;
+                let col = &mut od[c * nr..c * nr + ncols];
+                for (o, jr) in col.iter_mut().zip(&jac[..ncols]) {
+                    *o += jr[0] * uc[0] + jr[1] * uc[1] + jr[2] * uc[2];
+                }
+                u[c] = Vector3::zeros();
+            }
+        }
+        // Advance J to the next node: Ad_E^-1 (J + T S).
+        for a in 0..nl {
+            jac[offset + a] += ts_seg[a];
+        }
+        let e = &buf.step[si];
+        for x in jac[..ncols_next].iter_mut() {
+            *x = e.ad_inv_apply(x);
+        }
+        ncols = ncols_next;
+    }
+    base_wrench
 }
 
 /// The geometric Jacobian `J(X)` (6 x n, body frame of the point) and the frame

@@ -1,14 +1,18 @@
 //! Statics (M5)-(M8): the equilibrium residual `K q + B(q) u - Q_e(q)` and its
-//! exact tangent `K + sum_k u_k dB_k/dq - dQ_e/dq` (analytic for the actuators,
-//! forward-mode dual numbers for the external loads).
+//! exact tangent `K + sum_k u_k dB_k/dq - dQ_e/dq`, analytic for the actuators
+//! and for the external loads (a second-order recursion,
+//! [`external_forces_tangent`]); the forward-mode dual-number tangent
+//! [`tangent_stiffness_dual`] is kept as a reference.
 
-use crate::kinematics::{external_forces, forward, ChainBuffer, PointLoad};
+use crate::kinematics::{
+    external_forces, external_forces_tangent, forward, ChainBuffer, ExternalTangentBuffer, PointLoad,
+};
 use crate::lengths::{add_gradient, add_gradient_with, add_hessian_with, slot_strains};
 use crate::model::Model;
 use crate::scalar::Dual;
 use nalgebra::{DMatrix, Vector3, Vector6};
 
-/// Dual directions per pass of the tangent computation.
+/// Dual directions per pass of [`tangent_stiffness_dual`].
 pub const CHUNK: usize = 6;
 
 /// Buffers of the statics evaluations (part of a [`Workspace`](crate::workspace::Workspace)).
@@ -16,7 +20,9 @@ pub const CHUNK: usize = 6;
 pub struct StaticsBuffer {
     /// f64 chain.
     pub chain: ChainBuffer<f64>,
-    /// Dual chain for the tangent.
+    /// Scratch of the analytic external-load tangent.
+    pub external_tangent: ExternalTangentBuffer,
+    /// Dual chain for [`tangent_stiffness_dual`].
     pub chain_dual: ChainBuffer<Dual<CHUNK>>,
     /// Dual coordinates.
     pub q_dual: Vec<Dual<CHUNK>>,
@@ -38,6 +44,7 @@ impl StaticsBuffer {
         let n = model.n_dof;
         Self {
             chain: ChainBuffer::new(model),
+            external_tangent: ExternalTangentBuffer::new(model),
             chain_dual: ChainBuffer::new(model),
             q_dual: vec![Dual::constant(0.0); n],
             qe_dual: vec![Dual::constant(0.0); n],
@@ -81,7 +88,8 @@ pub fn equilibrium_residual(
 }
 
 /// Writes the tangent `K + sum_k u_k dB_k/dq - dQ_e/dq` into the top-left n x n
-/// block of `out`, and `Q_e` into `buf.qe`.
+/// block of `out`, and `Q_e` into `buf.qe`. `dQ_e/dq` is exact and analytic
+/// ([`external_forces_tangent`]); it equals [`tangent_stiffness_dual`] to rounding.
 pub fn tangent_stiffness(
     model: &Model,
     buf: &mut StaticsBuffer,
@@ -91,25 +99,29 @@ pub fn tangent_stiffness(
     loads: &[PointLoad],
     out: &mut DMatrix<f64>,
 ) {
-    let n = model.n_dof;
-    for j in 0..n {
-        for i in 0..n {
-            out[(i, j)] = model.stiffness[(i, j)];
-        }
+    if stiffness_and_actuators(model, buf, q, u, gravity, loads, out) {
+        let StaticsBuffer { chain, external_tangent, qe, .. } = buf;
+        forward(model, chain, q);
+        external_forces_tangent(model, chain, q, gravity, loads, external_tangent, qe, -1.0, out);
     }
-    slot_strains(model, q, &mut buf.slot_strains);
-    for (k, a) in model.actuators.iter().enumerate() {
-        if u[k] != 0.0 {
-            add_hessian_with(model, &a.path, q, Some(&buf.slot_strains), u[k], out);
-        }
-    }
-    let has_external = gravity.norm_squared() > 0.0 && !model.mass_points.is_empty() || !loads.is_empty();
-    if !has_external {
-        for v in buf.qe.iter_mut() {
-            *v = 0.0;
-        }
+}
+
+/// [`tangent_stiffness`] with `dQ_e/dq` from the generic `Q_e` code run on
+/// forward-mode dual numbers (`ceil(n / CHUNK)` passes): slower, kept as the
+/// reference the analytic tangent is tested against.
+pub fn tangent_stiffness_dual(
+    model: &Model,
+    buf: &mut StaticsBuffer,
+    q: &[f64],
+    u: &[f64],
+    gravity: &Vector3<f64>,
+    loads: &[PointLoad],
+    out: &mut DMatrix<f64>,
+) {
+    if !stiffness_and_actuators(model, buf, q, u, gravity, loads, out) {
         return;
     }
+    let n = model.n_dof;
     let mut c0 = 0;
     while c0 < n {
         for (i, qd) in buf.q_dual.iter_mut().enumerate() {
@@ -129,6 +141,38 @@ pub fn tangent_stiffness(
         }
         c0 += CHUNK;
     }
+}
+
+/// `out = K + sum_k u_k dB_k/dq` (top-left n x n). Returns whether there are
+/// external loads; if not, zeroes `buf.qe`.
+fn stiffness_and_actuators(
+    model: &Model,
+    buf: &mut StaticsBuffer,
+    q: &[f64],
+    u: &[f64],
+    gravity: &Vector3<f64>,
+    loads: &[PointLoad],
+    out: &mut DMatrix<f64>,
+) -> bool {
+    let n = model.n_dof;
+    for j in 0..n {
+        for i in 0..n {
+            out[(i, j)] = model.stiffness[(i, j)];
+        }
+    }
+    slot_strains(model, q, &mut buf.slot_strains);
+    for (k, a) in model.actuators.iter().enumerate() {
+        if u[k] != 0.0 {
+            add_hessian_with(model, &a.path, q, Some(&buf.slot_strains), u[k], out);
+        }
+    }
+    let has_external = gravity.norm_squared() > 0.0 && !model.mass_points.is_empty() || !loads.is_empty();
+    if !has_external {
+        for v in buf.qe.iter_mut() {
+            *v = 0.0;
+        }
+    }
+    has_external
 }
 
 /// The actuation matrix `B(q)` (n x n_actuators), column k = `dy_k/dq`.

@@ -8,70 +8,8 @@ use gvs_core::kinematics::PointLoad;
 use gvs_core::lengths::{add_gradient, length_change};
 use gvs_core::lie::vee;
 use gvs_core::solver::evaluate_system;
-use gvs_core::{Model, StaticsInput, Workspace};
+use gvs_core::{StaticsInput, Workspace};
 use nalgebra::Vector3;
-
-/// Two soft links with all six strains active and a rigid connector,
-/// a straight rod, a helical tendon, a sensor, masses and gravity.
-fn general_model() -> Model {
-    Model::from_toml_str(
-        r#"
-name = "general"
-gravity = [1.0, -9.81, 2.0]
-[base]
-position = [0.1, 0.0, -0.2]
-rotation = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
-[discretization]
-intervals = 3
-length_points = 4
-[[links]]
-name = "a"
-type = "soft"
-length = 0.2
-strain = { torsion = 1, bend_y = 2, bend_z = 2, elongation = 1, shear_y = 1, shear_z = 0 }
-section = { outer_radius = 0.02, inner_radius = 0.01, youngs_modulus = 2e5, density = 1100.0 }
-[[links]]
-name = "c"
-type = "rigid"
-length = 0.03
-mass = 0.02
-[[links]]
-name = "b"
-type = "soft"
-length = 0.15
-intervals = 2
-strain = { torsion = 0, bend_y = 3, bend_z = 1, elongation = 0, shear_y = 0, shear_z = 1 }
-stiffness = { GJ = 0.05, EIy = 0.08, EIz = 0.07, EA = 60.0, GAy = 20.0, GAz = 25.0 }
-mass_per_length = 0.5
-[[actuators]]
-name = "rod"
-control = "length"
-radius = 0.012
-angle_deg = 40.0
-end = 0.38
-rod = { youngs_modulus = 1e9, radius = 0.0005 }
-[[actuators]]
-name = "helix"
-control = "force"
-radius = 0.015
-angle_deg = 200.0
-start = 0.05
-end = 0.3
-helix_turns_per_m = 3.0
-[[sensors]]
-name = "s"
-link = "b"
-start = 0.01
-end = 0.12
-radius = 0.02
-angle_deg = -30.0
-[[masses]]
-at = "tip"
-mass = 0.05
-"#,
-    )
-    .unwrap()
-}
 
 fn test_q(n: usize) -> Vec<f64> {
     (0..n).map(|i| 0.8 * ((i as f64 * 1.7 + 0.3).sin()) * if i % 3 == 0 { 0.3 } else { 2.0 }).collect()
