@@ -56,6 +56,7 @@ line or message, and the column.
 
 from __future__ import annotations
 
+import abc
 import csv
 import enum
 import itertools
@@ -431,17 +432,19 @@ class _Block:
     where: Callable[[int], str]
 
 
-class _Source:
-    """A log source: its schema, and blocks of rows in file order."""
+class _Source(abc.ABC):
+    """A log source (CSV, MCAP, ROS 2 MCAP): its schema, and blocks of rows in file order."""
 
     schema: LogSchema
     path: str
 
+    @abc.abstractmethod
     def blocks(self) -> Iterator[_Block]:
-        raise NotImplementedError
+        """Blocks of rows in file order."""
 
+    @abc.abstractmethod
     def close(self) -> None:
-        raise NotImplementedError
+        """Closes the file."""
 
 
 class LogReader:
