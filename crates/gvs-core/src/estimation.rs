@@ -327,7 +327,7 @@ impl Estimator {
     }
 
     /// Reduced Jacobian G = d(weighted residual)/dp at the current forward state.
-    fn reduced_jacobian(&mut self, p: &[f64], loads: &[PointLoad], act: &[f64]) -> Result<DMatrix<f64>> {
+    fn reduced_jacobian(&mut self, loads: &[PointLoad], act: &[f64]) -> Result<DMatrix<f64>> {
         let model = &self.model;
         let n = model.n_dof;
         let input = StaticsInput { actuation: act, loads, gravity: model.gravity };
@@ -411,7 +411,6 @@ impl Estimator {
                 }
             }
         }
-        let _ = p;
         Ok(g)
     }
 
@@ -521,9 +520,6 @@ impl Estimator {
             Some(_) => return Err(Error::arg("start", "estimate from another estimator or model")),
             None => false,
         };
-        if warm && self.settings.force_model == ForceModel::Orthogonal {
-            // Re-express the previous forces in the current bases after the solve below.
-        }
         let mut report = self.forward_solve(&p, actuator_lengths, warm, &mut loads, &mut act)?;
         self.update_bases();
         if self.settings.force_model == ForceModel::Orthogonal && warm {
@@ -552,10 +548,9 @@ impl Estimator {
                 self.du = du;
                 g
             }
-            None => self.reduced_jacobian(&p, &loads, &act)?,
+            None => self.reduced_jacobian(&loads, &act)?,
         };
-        let ws_backup_len = self.ws.z.len();
-        let mut z_backup = vec![0.0; ws_backup_len];
+        let mut z_backup = vec![0.0; self.ws.z.len()];
         while iterations < self.settings.max_iterations {
             iterations += 1;
             let cost_before = cost;
@@ -647,7 +642,7 @@ impl Estimator {
             if allow_stale && !fresh && accepted && cost <= 0.1 * cost_before {
                 continue;
             }
-            g = self.reduced_jacobian(&p, &loads, &act)?;
+            g = self.reduced_jacobian(&loads, &act)?;
             fresh = true;
         }
         let mut est = self.pack(&p, &g, sensor_lengths, cost, converged, iterations, report)?;

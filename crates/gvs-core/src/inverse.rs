@@ -1,7 +1,7 @@
 //! Actuator commands for a desired tip position (inverse statics): the length
 //! changes of the length-controlled actuators that bring a body point to a
 //! target position under the given loads, by damped (Levenberg-Marquardt)
-//! //! Gauss-Newton on the position error with the exact derivative
+//! Gauss-Newton on the position error with the exact derivative
 //! `dp/da = R J_lin(X) dq/da` (`dq/da` from the forward problem's Jacobian,
 //! implicit-function theorem); in the redundant rod space each step also moves
 //! towards `a_ref` (e.g. the previous command of a path) in the null space of

@@ -6,7 +6,7 @@
 //! `dy = (C t)^T dxi`, the load per unit tension is `C t = [d x t; t]`, and its
 //! derivative is `H = C (I - t t^T) C^T / |t~|`.
 
-use crate::lie::{ang, lin, skew};
+use crate::lie::{ang, join, lin, skew};
 use crate::model::{LengthPath, LengthPoint, Model};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector6};
 
@@ -65,9 +65,8 @@ pub fn add_gradient_with(
         let xi = strain_at(model, p, q, cache);
         let tt = lin(&xi) + ang(&xi).cross(&p.d) + p.d_prime;
         let t = tt / tt.norm();
-        let psi = Vector6::new(0.0, 0.0, 0.0, t[0], t[1], t[2]);
-        let m = p.d.cross(&t);
-        let psi = Vector6::new(m[0], m[1], m[2], psi[3], psi[4], psi[5]) * (p.weight * scale);
+        // Load per unit tension [d x t; t], weighted.
+        let psi = join(&p.d.cross(&t), &t) * (p.weight * scale);
         s.basis.add_transpose(&p.basis, &psi, &mut out[s.dof_offset..]);
     }
 }

@@ -139,7 +139,6 @@ pub fn solve_statics(
     ws.jacobian_factored = false;
     let (mut lambda, mut dl) = (0.0f64, 0.25f64);
     let mut steps = 0;
-    let mut last_reason = "continuation step below 1e-4";
     while lambda < 1.0 {
         if steps >= opts.max_continuation_steps {
             return Err(failure(model, ws, "continuation step limit reached", iterations, t0));
@@ -156,16 +155,14 @@ pub fn solve_statics(
                 dl = (dl * 1.5).min(0.5);
             }
             Attempt::Failed(reason) => {
-                last_reason = reason;
                 ws.z.copy_from_slice(&ws.z_start);
                 dl *= 0.5;
                 if dl < 1e-4 {
-                    return Err(failure(model, ws, last_reason, iterations, t0));
+                    return Err(failure(model, ws, reason, iterations, t0));
                 }
             }
         }
     }
-    let _ = last_reason;
     Ok(SolveReport {
         iterations,
         residual_norm: ws.residual_norm,
@@ -377,9 +374,6 @@ fn newton(
                         g += ws.jac[(k, i)] * ws.residual[k] * ws.rs[k] * ws.rs[k];
                     }
                     ws.dz[i] = -g;
-                }
-                for i in 0..m {
-                    ws.jtj_damped[(i, i)] = 0.0;
                 }
                 for j in 0..m {
                     for i in 0..m {

@@ -8,7 +8,7 @@ use crate::kinematics::{
     external_forces, external_forces_tangent, forward, ChainBuffer, ExternalTangentBuffer, PointLoad,
 };
 use crate::lengths::{add_gradient, add_gradient_with, add_hessian_with, slot_strains};
-use crate::model::Model;
+use crate::model::{LengthPath, Model};
 use crate::scalar::Dual;
 use nalgebra::{DMatrix, Vector3, Vector6};
 
@@ -175,28 +175,23 @@ fn stiffness_and_actuators(
     has_external
 }
 
-/// The actuation matrix `B(q)` (n x n_actuators), column k = `dy_k/dq`.
-pub fn actuation_matrix(model: &Model, q: &[f64]) -> DMatrix<f64> {
-    let mut b = DMatrix::zeros(model.n_dof, model.actuators.len());
-    let mut col = vec![0.0; model.n_dof];
-    for (k, a) in model.actuators.iter().enumerate() {
-        col.iter_mut().for_each(|v| *v = 0.0);
-        add_gradient(model, &a.path, q, 1.0, &mut col);
-        b.column_mut(k).copy_from_slice(&col);
+/// Length gradients `dy/dq` of `paths` as the columns of an n x len(paths) matrix.
+fn path_gradients<'a>(model: &Model, paths: impl ExactSizeIterator<Item = &'a LengthPath>, q: &[f64]) -> DMatrix<f64> {
+    let n = model.n_dof;
+    let mut b = DMatrix::zeros(n, paths.len());
+    for (k, path) in paths.enumerate() {
+        // Column-major storage: column k is one contiguous run of n entries.
+        add_gradient(model, path, q, 1.0, &mut b.as_mut_slice()[k * n..(k + 1) * n]);
     }
     b
 }
 
+/// The actuation matrix `B(q)` (n x n_actuators), column k = `dy_k/dq`.
+pub fn actuation_matrix(model: &Model, q: &[f64]) -> DMatrix<f64> {
+    path_gradients(model, model.actuators.iter().map(|a| &a.path), q)
+}
+
 /// The sensor Jacobian `B_s(q)^T` (n_sensors x n): row s = `dy_s/dq`.
 pub fn sensor_jacobian(model: &Model, q: &[f64]) -> DMatrix<f64> {
-    let mut b = DMatrix::zeros(model.sensors.len(), model.n_dof);
-    let mut row = vec![0.0; model.n_dof];
-    for (s, sen) in model.sensors.iter().enumerate() {
-        row.iter_mut().for_each(|v| *v = 0.0);
-        add_gradient(model, &sen.path, q, 1.0, &mut row);
-        for (j, v) in row.iter().enumerate() {
-            b[(s, j)] = *v;
-        }
-    }
-    b
+    path_gradients(model, model.sensors.iter().map(|s| &s.path), q).transpose()
 }
