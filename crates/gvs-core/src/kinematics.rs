@@ -19,7 +19,7 @@ use nalgebra::{DMatrix, Matrix3, Matrix6, Matrix6xX, Vector3, Vector6};
 const SQRT3_12: f64 = 0.144_337_567_297_406_43; // sqrt(3) / 12
 
 /// A point load: force and moment in the global frame at a chain point.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PointLoad {
     /// Where it acts.
     pub point: ChainPoint,

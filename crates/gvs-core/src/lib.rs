@@ -16,6 +16,7 @@ pub mod scalar;
 pub mod sensitivity;
 pub mod solution;
 pub mod solver;
+pub mod stability;
 pub mod statics;
 pub mod workspace;
 

@@ -201,7 +201,7 @@ pub struct Segment {
 }
 
 /// Where a point lies on the chain and how to reach it from its segment's start.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ChainPoint {
     /// Arc length, m.
     pub x: f64,

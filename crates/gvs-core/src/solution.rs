@@ -28,11 +28,15 @@ pub struct StaticSolution {
     pub model_name: String,
     /// Number of coordinates of that model.
     pub model_n_dof: usize,
+    /// The actuation it was solved for (length changes, m, or tensions, N, per actuator).
+    pub actuation: Vec<f64>,
+    /// The point loads (global frame) it is in equilibrium with.
+    pub loads: Vec<PointLoad>,
 }
 
 impl StaticSolution {
-    /// Packs the state of `ws` after a converged solve.
-    pub fn from_workspace(model: &Model, ws: &Workspace, report: SolveReport, gravity: Vector3<f64>) -> Self {
+    /// Packs the state of `ws` after a converged solve of `input`.
+    pub fn from_workspace(model: &Model, ws: &Workspace, report: SolveReport, input: &StaticsInput<'_>) -> Self {
         let q = ws.q().to_vec();
         let mut a = vec![0.0; model.actuators.len()];
         let mut s = vec![0.0; model.sensors.len()];
@@ -44,10 +48,17 @@ impl StaticSolution {
             actuator_lengths: a,
             sensor_lengths: s,
             report,
-            gravity,
+            gravity: input.gravity,
             model_name: model.name.clone(),
             model_n_dof: model.n_dof,
+            actuation: input.actuation.to_vec(),
+            loads: input.loads.to_vec(),
         }
+    }
+
+    /// The inputs this solution is in equilibrium with.
+    pub fn input(&self) -> StaticsInput<'_> {
+        StaticsInput { actuation: &self.actuation, loads: &self.loads, gravity: self.gravity }
     }
 
     /// Frames (global) at arc lengths `xs` (m).
@@ -156,11 +167,15 @@ impl Model {
         let gravity = gravity.unwrap_or(self.gravity);
         if let Some(s) = start {
             s.check_model(self)?;
-            ws.set_state(self, &s.q, &s.u);
+            if s.actuation.len() == self.actuators.len() {
+                ws.set_state_with_input(self, &s.q, &s.u, &s.input());
+            } else {
+                ws.set_state(self, &s.q, &s.u);
+            }
         }
         let input = StaticsInput { actuation, loads: &resolved, gravity };
         let report = solve_statics(self, ws, &input, start.is_some(), opts)?;
-        Ok(StaticSolution::from_workspace(self, ws, report, gravity))
+        Ok(StaticSolution::from_workspace(self, ws, report, &input))
     }
 
     /// Absolute rod readings (m) to length changes (reading - nominal length).

@@ -1,17 +1,34 @@
 //! The forward statics solver: unknowns `(q, u_L)` (coordinates and the forces
 //! of the length-controlled actuators), equations (M8) and the length targets
 //! `y_L(q) = y_L^target`, solved by Newton's method on the exact Jacobian
-//! `[[K + d(Bu - Q_e)/dq, B_L], [B_L^T, 0]]` with a backtracking line search,
-//! a Levenberg-Marquardt fallback where the Newton step fails, and load
-//! continuation when the direct solve does not converge.
+//! `[[K + d(Bu - Q_e)/dq, B_L], [B_L^T, 0]]` with a backtracking line search
+//! and a Levenberg-Marquardt fallback.
+//!
+//! An answer is returned only when it is a *stable* equilibrium *connected to
+//! its start*:
+//! - stable: the tangent stiffness is positive definite on the null space of
+//!   the length constraints ([`crate::stability`]), tested on the exact tangent
+//!   at the solution, or carried over from the factorised tangent of a nearby
+//!   iterate when the a-posteriori contraction factor
+//!   `theta = |J^-1 r(z_end)| / |last step|` (Deuflhard's monitor of
+//!   affine-covariant Newton methods) shows that the two tangents differ by
+//!   less than a quarter, so that no eigenvalue can have crossed zero between them;
+//! - connected: no Newton step may turn any section of the arm by more than
+//!   [`SolveOptions::max_section_turn`]; a direct solve that does, or that ends
+//!   on an unstable equilibrium, is abandoned for a continuation in load and
+//!   actuation from its start (the straight unloaded arm for a cold solve, the
+//!   warm-start state and its inputs otherwise), with a tangent predictor and
+//!   steps that turn no section by more than that bound and end stable.
 
 use crate::error::{ConvergenceFailure, Error, Result};
 use crate::kinematics::PointLoad;
 use crate::lengths::{add_gradient_with, length_change, length_change_with};
 use crate::model::{Control, Model};
+use crate::lie::Se3;
+use crate::stability::projected_stiffness;
 use crate::statics::{equilibrium_residual, tangent_stiffness};
 use crate::workspace::Workspace;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use std::time::Instant;
 
 /// Settings of the forward solver, with documented defaults.
@@ -33,6 +50,14 @@ pub struct SolveOptions {
     /// Chord steps with the previous factorised Jacobian before full Newton on
     /// a warm start (default 8; 0 = always refresh the Jacobian).
     pub chord_steps: usize,
+    /// Largest rotation of any section by one step, rad (default 0.5): a direct
+    /// solve with a larger step continues in load from its start instead, and
+    /// continuation steps are cut to it. `f64::INFINITY` turns the bound off.
+    pub max_section_turn: f64,
+    /// Return an unstable equilibrium (with [`SolveReport::stable`] false)
+    /// instead of continuing or failing (default false; for studies of
+    /// unstable branches only).
+    pub accept_unstable: bool,
 }
 
 impl Default for SolveOptions {
@@ -45,6 +70,8 @@ impl Default for SolveOptions {
             continuation: true,
             max_continuation_steps: 200,
             chord_steps: 8,
+            max_section_turn: 0.5,
+            accept_unstable: false,
         }
     }
 }
@@ -73,6 +100,22 @@ pub struct SolveReport {
     pub continuation_steps: usize,
     /// Wall time, s.
     pub elapsed_s: f64,
+    /// Whether the equilibrium is stable: the tangent stiffness is positive
+    /// definite on the null space of the length constraints. Always true
+    /// unless [`SolveOptions::accept_unstable`] is set.
+    pub stable: bool,
+    /// Smallest eigenvalue of that projected tangent stiffness (units of `K`),
+    /// at the solution, or at the nearby iterate it was carried over from
+    /// (see [`SolveReport::stability_inherited`]).
+    pub min_projected_eigenvalue: f64,
+    /// Largest eigenvalue magnitude of the projected tangent stiffness (its scale).
+    pub max_projected_eigenvalue: f64,
+    /// True when the stability test was carried over from the factorised
+    /// tangent of the last iterate by the contraction bound (module docs);
+    /// false when it was made on the tangent at the solution.
+    pub stability_inherited: bool,
+    /// Largest rotation of any section by one accepted step, rad.
+    pub max_step_turn: f64,
 }
 
 enum Attempt {
@@ -102,9 +145,30 @@ pub fn check_input(model: &Model, input: &StaticsInput<'_>) -> Result<()> {
     Ok(())
 }
 
+fn check_options(opts: &SolveOptions) -> Result<()> {
+    if opts.max_section_turn.is_nan() || opts.max_section_turn <= 0.0 {
+        return Err(Error::arg(
+            "max_section_turn",
+            format!("must be a positive angle in rad (or infinity), got {}", opts.max_section_turn),
+        ));
+    }
+    if opts.tolerance.is_nan() || opts.tolerance <= 0.0 || opts.length_tolerance.is_nan() || opts.length_tolerance <= 0.0 {
+        return Err(Error::arg(
+            "tolerance",
+            format!("tolerances must be positive, got {} and {}", opts.tolerance, opts.length_tolerance),
+        ));
+    }
+    if opts.max_time_s.is_nan() || opts.max_time_s <= 0.0 {
+        return Err(Error::arg("max_time_s", format!("must be a positive number of s, got {}", opts.max_time_s)));
+    }
+    Ok(())
+}
+
 /// Solves the forward statics into `ws` (read the result with
 /// [`Workspace::q`] and [`Workspace::u`]). Starts from `ws`'s current state when
-/// `warm` is true (a previous solution), else from the straight arm.
+/// `warm` is true (a previous solution), else from the straight arm. Returns
+/// only a stable equilibrium connected to the start (module docs); otherwise
+/// [`Error::NotConverged`] with the reason and the last iterate.
 /// After the first call with a given number of loads, this allocates nothing
 /// unless it fails.
 pub fn solve_statics(
@@ -115,64 +179,214 @@ pub fn solve_statics(
     opts: &SolveOptions,
 ) -> Result<SolveReport> {
     check_input(model, input)?;
+    check_options(opts)?;
     let t0 = Instant::now();
     let mut iterations = 0;
     if !warm {
         ws.z.iter_mut().for_each(|v| *v = 0.0);
         ws.jacobian_factored = false;
+        // The straight arm is the exact solution of zero actuation, no loads, no gravity.
+        ws.prev_actuation.iter_mut().for_each(|v| *v = 0.0);
+        ws.prev_loads.clear();
+        ws.prev_gravity = Vector3::zeros();
+        ws.has_prev_input = true;
     }
+    ws.offset_mode = !ws.has_prev_input;
     ws.z_start.copy_from_slice(&ws.z);
-    match newton(model, ws, input, 1.0, opts, &mut iterations, t0) {
-        Attempt::Converged => {
-            return Ok(SolveReport {
-                iterations,
-                residual_norm: ws.residual_norm,
-                continuation_steps: 0,
-                elapsed_s: t0.elapsed().as_secs_f64(),
-            })
+    ws.max_step_turn = 0.0;
+    ws.last_step = 0.0;
+    let mut direct_failure = match newton(model, ws, input, 1.0, opts, &mut iterations, t0, true) {
+        Attempt::Converged => match verify(model, ws, input, 1.0) {
+            Ok(stab) if stab.0 || opts.accept_unstable => {
+                return Ok(finish(model, ws, input, iterations, 0, t0, stab));
+            }
+            Ok(_) => "the direct solve ended on an unstable equilibrium",
+            Err(reason) => reason,
+        },
+        Attempt::Failed(reason) => reason,
+    };
+    if !opts.continuation {
+        if direct_failure == TURN_EXCEEDED {
+            direct_failure = "a step turned a section by more than max_section_turn (continuation is off)";
         }
-        Attempt::Failed(reason) if !opts.continuation => return Err(failure(model, ws, reason, iterations, t0)),
-        Attempt::Failed(_) => {}
+        return Err(failure(model, ws, direct_failure, iterations, t0));
     }
-    // Load continuation from the straight, unloaded arm (the exact solution at lambda = 0).
-    ws.z.iter_mut().for_each(|v| *v = 0.0);
+    continuation(model, ws, input, opts, &mut iterations, t0)
+}
+
+const TURN_EXCEEDED: &str = "a step turned a section by more than max_section_turn";
+
+/// Load and actuation continuation from `ws.z_start` (whose inputs are
+/// `ws.prev_*`, or, in offset mode, the Newton homotopy from it).
+fn continuation(
+    model: &Model,
+    ws: &mut Workspace,
+    input: &StaticsInput<'_>,
+    opts: &SolveOptions,
+    iterations: &mut usize,
+    t0: Instant,
+) -> Result<SolveReport> {
+    ws.z.copy_from_slice(&ws.z_start);
     ws.jacobian_factored = false;
-    let (mut lambda, mut dl) = (0.0f64, 0.25f64);
+    if !ws.offset_mode {
+        // The start must be an equilibrium of its recorded inputs; otherwise
+        // (a state set by hand, a state moved after its solve) use the Newton
+        // homotopy from it.
+        prepare(ws, input, 0.0);
+        let (_, ok) = evaluate(model, ws, &loose(opts));
+        if !ok {
+            ws.offset_mode = true;
+        }
+    }
+    if ws.offset_mode {
+        prepare(ws, input, 1.0);
+        evaluate(model, ws, opts);
+        ws.offset.copy_from_slice(&ws.residual);
+    }
+    let mut lambda = 0.0f64;
+    let mut dl = 1.0f64;
     let mut steps = 0;
+    let mut have_tangent = false;
+    let mut last_stab = (true, f64::NAN, f64::NAN, false);
+    let mut last_reason: &'static str = "continuation did not start";
     while lambda < 1.0 {
         if steps >= opts.max_continuation_steps {
-            return Err(failure(model, ws, "continuation step limit reached", iterations, t0));
+            return Err(failure(model, ws, "continuation step limit reached", *iterations, t0));
         }
         if t0.elapsed().as_secs_f64() > opts.max_time_s {
-            return Err(failure(model, ws, "time limit reached", iterations, t0));
+            return Err(failure(model, ws, "time limit reached", *iterations, t0));
+        }
+        if !have_tangent {
+            continuation_tangent(model, ws, input, lambda);
+            have_tangent = true;
+            ws.z_start.copy_from_slice(&ws.z);
+            ws.anchor_rot.copy_from_slice(&ws.prev_rot);
         }
         let target = (lambda + dl).min(1.0);
-        ws.z_start.copy_from_slice(&ws.z);
+        // Tangent predictor, then Newton corrector at the new load fraction.
+        for i in 0..ws.z.len() {
+            ws.z[i] = ws.z_start[i] + (target - lambda) * ws.tangent[i];
+        }
+        ws.prev_rot.copy_from_slice(&ws.anchor_rot);
         steps += 1;
-        match newton(model, ws, input, target, opts, &mut iterations, t0) {
+        ws.last_step = 0.0;
+        let ok = match newton(model, ws, input, target, opts, iterations, t0, false) {
             Attempt::Converged => {
-                lambda = target;
-                dl = (dl * 1.5).min(0.5);
+                let turn = max_turn(&ws.statics.chain.nodes, &ws.anchor_rot);
+                ws.max_step_turn = ws.max_step_turn.max(turn);
+                if turn > opts.max_section_turn {
+                    last_reason = TURN_EXCEEDED;
+                    dl = dl.min((target - lambda) * 0.7 * opts.max_section_turn / turn);
+                    false
+                } else {
+                    match verify(model, ws, input, target) {
+                        Ok(stab) if stab.0 => {
+                            last_stab = stab;
+                            // Grow the step while the turn stays well inside the bound.
+                            let grow = if turn > 0.0 { (0.7 * opts.max_section_turn / turn).min(2.0) } else { 2.0 };
+                            dl = ((target - lambda) * grow.max(1.0)).max(dl.min(target - lambda));
+                            lambda = target;
+                            have_tangent = false;
+                            true
+                        }
+                        Ok(_) => {
+                            last_reason = "no stable equilibrium is connected to the start beyond this load fraction (a limit or bifurcation point: the arm would snap)";
+                            false
+                        }
+                        Err(reason) => {
+                            last_reason = reason;
+                            false
+                        }
+                    }
+                }
             }
             Attempt::Failed(reason) => {
-                ws.z.copy_from_slice(&ws.z_start);
-                dl *= 0.5;
-                if dl < 1e-4 {
-                    return Err(failure(model, ws, reason, iterations, t0));
+                last_reason = reason;
+                false
+            }
+        };
+        if !ok {
+            ws.z.copy_from_slice(&ws.z_start);
+            ws.jacobian_factored = false;
+            dl = dl.min(0.5 * (target - lambda));
+            if dl < 1e-4 {
+                let fail = failure(model, ws, last_reason, *iterations, t0);
+                if let Error::NotConverged(mut f) = fail {
+                    f.reason = format!("{} (reached load fraction {lambda:.4})", f.reason);
+                    return Err(Error::NotConverged(f));
                 }
+                return Err(fail);
             }
         }
     }
-    Ok(SolveReport {
+    Ok(finish(model, ws, input, *iterations, steps, t0, last_stab))
+}
+
+/// Looser tolerances for checking that a continuation start is an equilibrium.
+fn loose(opts: &SolveOptions) -> SolveOptions {
+    SolveOptions { tolerance: opts.tolerance * 1e3, length_tolerance: opts.length_tolerance * 1e3, ..*opts }
+}
+
+/// `ws.tangent = dz/dlambda = -J^-1 dr/dlambda` at the current state (the
+/// residual is affine in lambda for fixed z, so `dr/dlambda = r(z, 1) - r(z, 0)`).
+/// Leaves the residual and the rotations of `ws` at `(z, lambda)`.
+fn continuation_tangent(model: &Model, ws: &mut Workspace, input: &StaticsInput<'_>, lambda: f64) {
+    let m = ws.z.len();
+    let opts = SolveOptions::default();
+    prepare(ws, input, 1.0);
+    evaluate(model, ws, &opts);
+    ws.tangent.copy_from_slice(&ws.residual);
+    prepare(ws, input, 0.0);
+    evaluate(model, ws, &opts);
+    for i in 0..m {
+        ws.tangent[i] = ws.residual[i] - ws.tangent[i];
+    }
+    prepare(ws, input, lambda);
+    evaluate(model, ws, &opts);
+    store_rotations(ws);
+    if !ws.jacobian_factored {
+        assemble_jacobian(model, ws);
+        ws.jacobian_factored = ws.lu.factor(&ws.jac);
+    }
+    if ws.jacobian_factored && ws.tangent.iter().all(|v| v.is_finite()) {
+        ws.lu.solve_in_place(&mut ws.tangent);
+        if ws.tangent.iter().all(|v| v.is_finite()) {
+            return;
+        }
+    }
+    ws.tangent.iter_mut().for_each(|v| *v = 0.0);
+}
+
+/// Packs the report of a solve that ended well and records its inputs.
+fn finish(
+    model: &Model,
+    ws: &mut Workspace,
+    input: &StaticsInput<'_>,
+    iterations: usize,
+    continuation_steps: usize,
+    t0: Instant,
+    stab: (bool, f64, f64, bool),
+) -> SolveReport {
+    ws.expand_u(model);
+    ws.record_input(input);
+    ws.offset_mode = false;
+    SolveReport {
         iterations,
         residual_norm: ws.residual_norm,
-        continuation_steps: steps,
+        continuation_steps,
         elapsed_s: t0.elapsed().as_secs_f64(),
-    })
+        stable: stab.0,
+        min_projected_eigenvalue: stab.1,
+        max_projected_eigenvalue: stab.2,
+        stability_inherited: stab.3,
+        max_step_turn: ws.max_step_turn,
+    }
 }
 
 fn failure(model: &Model, ws: &mut Workspace, reason: &str, iterations: usize, t0: Instant) -> Error {
     ws.expand_u(model);
+    ws.has_prev_input = false;
+    ws.offset_mode = false;
     Error::NotConverged(Box::new(ConvergenceFailure {
         reason: reason.to_string(),
         iterations,
@@ -183,42 +397,59 @@ fn failure(model: &Model, ws: &mut Workspace, reason: &str, iterations: usize, t
     }))
 }
 
-/// Scaled loads for continuation parameter `lambda`.
-fn scale_loads(ws: &mut Workspace, loads: &[PointLoad], lambda: f64) {
+/// Fills the blended inputs of load fraction `lambda`: `(1 - lambda)` of the
+/// start's inputs plus `lambda` of the new ones (or, in offset mode, the new
+/// inputs with the residual offset weighted by `1 - lambda`).
+fn prepare(ws: &mut Workspace, input: &StaticsInput<'_>, lambda: f64) {
     ws.loads.clear();
-    ws.loads.extend(loads.iter().map(|l| PointLoad {
-        point: l.point,
-        force: l.force * lambda,
-        moment: l.moment * lambda,
-    }));
+    if ws.offset_mode || lambda >= 1.0 {
+        ws.cur_actuation.copy_from_slice(input.actuation);
+        ws.cur_gravity = input.gravity;
+        ws.loads.extend_from_slice(input.loads);
+        ws.offset_weight = if ws.offset_mode { 1.0 - lambda.min(1.0) } else { 0.0 };
+        return;
+    }
+    let w0 = 1.0 - lambda;
+    for (c, (p, a)) in ws.cur_actuation.iter_mut().zip(ws.prev_actuation.iter().zip(input.actuation)) {
+        *c = w0 * p + lambda * a;
+    }
+    ws.cur_gravity = ws.prev_gravity * w0 + input.gravity * lambda;
+    for l in &ws.prev_loads {
+        ws.loads.push(PointLoad { point: l.point, force: l.force * w0, moment: l.moment * w0 });
+    }
+    for l in input.loads {
+        ws.loads.push(PointLoad { point: l.point, force: l.force * lambda, moment: l.moment * lambda });
+    }
+    ws.offset_weight = 0.0;
 }
 
-/// Evaluates the residual at `ws.z` into `ws.residual`; returns (merit, converged).
-fn evaluate(
-    model: &Model,
-    ws: &mut Workspace,
-    input: &StaticsInput<'_>,
-    lambda: f64,
-    opts: &SolveOptions,
-) -> (f64, bool) {
+/// Evaluates the residual at `ws.z` into `ws.residual` for the inputs set by
+/// [`prepare`]; returns (merit, converged).
+fn evaluate(model: &Model, ws: &mut Workspace, opts: &SolveOptions) -> (f64, bool) {
     let n = model.n_dof;
-    ws.expand_u_scaled(model, input.actuation, lambda);
-    let gravity = input.gravity * lambda;
+    ws.expand_u_current(model);
+    let gravity = ws.cur_gravity;
     let (z, res, loads, buf, u) = (&ws.z, &mut ws.residual, &ws.loads, &mut ws.statics, &ws.u);
     equilibrium_residual(model, buf, &z[..n], u, &gravity, loads, &mut res[..n]);
     let mut scale = 0.0f64;
     for i in 0..n {
         scale = scale.max(buf.qe[i].abs()).max(buf.bu[i].abs()).max((res[i] - buf.bu[i] + buf.qe[i]).abs());
     }
+    for (l, &k) in ws.length_idx.iter().enumerate() {
+        res[n + l] = length_change_with(model, &model.actuators[k].path, &z[..n], Some(&buf.slot_strains))
+            - ws.cur_actuation[k];
+    }
+    if ws.offset_weight != 0.0 {
+        for (r, o) in res.iter_mut().zip(&ws.offset) {
+            *r -= ws.offset_weight * o;
+        }
+    }
     let mut eq_max = 0.0f64;
     for r in &res[..n] {
         eq_max = eq_max.max(r.abs());
     }
     let mut len_max = 0.0f64;
-    for (l, &k) in ws.length_idx.iter().enumerate() {
-        let r = length_change_with(model, &model.actuators[k].path, &z[..n], Some(&buf.slot_strains))
-            - input.actuation[k] * lambda;
-        res[n + l] = r;
+    for r in &res[n..] {
         len_max = len_max.max(r.abs());
     }
     let floor = 1e-14 * ws.k_max;
@@ -232,13 +463,15 @@ fn evaluate(
     for r in &res[n..] {
         merit += (r * ws.length_row_scale).powi(2);
     }
-    (merit, converged && rel.is_finite())
+    let finite = rel.is_finite() && merit.is_finite();
+    (if finite { merit } else { f64::INFINITY }, converged && finite)
 }
 
-/// Assembles the full Jacobian at `ws.z` (after [`evaluate`] at the same point).
-fn assemble_jacobian(model: &Model, ws: &mut Workspace, input: &StaticsInput<'_>, lambda: f64) {
+/// Assembles the full Jacobian at `ws.z` (after [`evaluate`] at the same point
+/// and inputs) and forgets the stability of the previous one.
+fn assemble_jacobian(model: &Model, ws: &mut Workspace) {
     let n = model.n_dof;
-    let gravity = input.gravity * lambda;
+    let gravity = ws.cur_gravity;
     let m = ws.z.len();
     for j in 0..m {
         for i in 0..m {
@@ -261,8 +494,94 @@ fn assemble_jacobian(model: &Model, ws: &mut Workspace, input: &StaticsInput<'_>
             ws.jac[(n + l, i)] = ws.col[i];
         }
     }
+    ws.jac_stability = None;
 }
 
+/// Scaled norm of a step or correction in the unknowns: coordinates as they
+/// are, forces of the length-controlled actuators divided by the length-row
+/// scale (so that both are in units of `q`).
+fn scaled_norm(ws: &Workspace, n: usize, v: &[f64]) -> f64 {
+    let mut acc = 0.0;
+    for (i, x) in v.iter().enumerate() {
+        let y = if i < n { *x } else { x / ws.length_row_scale };
+        acc += y * y;
+    }
+    acc.sqrt()
+}
+
+/// Largest rotation angle (rad) between the node frames and the stored rotations.
+fn max_turn(nodes: &[Se3<f64>], rot: &[Matrix3<f64>]) -> f64 {
+    let mut worst = 0.0f64;
+    for (g, r) in nodes.iter().zip(rot) {
+        let tr = g.r.component_mul(r).sum();
+        let c = ((tr - 1.0) * 0.5).clamp(-1.0, 1.0);
+        let a = c.acos();
+        if a.is_nan() {
+            return f64::INFINITY;
+        }
+        worst = worst.max(a);
+    }
+    worst
+}
+
+fn store_rotations(ws: &mut Workspace) {
+    for (r, g) in ws.prev_rot.iter_mut().zip(&ws.statics.chain.nodes) {
+        *r = g.r;
+    }
+}
+
+/// After an accepted step: its turn, checked against the bound.
+fn step_turn_ok(ws: &mut Workspace, opts: &SolveOptions) -> bool {
+    let turn = max_turn(&ws.statics.chain.nodes, &ws.prev_rot);
+    ws.max_step_turn = ws.max_step_turn.max(turn);
+    store_rotations(ws);
+    turn <= opts.max_section_turn
+}
+
+/// The stability of the converged state `ws.z` at load fraction `lambda`:
+/// `(stable, min eigenvalue, max |eigenvalue|, inherited)`, or why the state
+/// cannot be returned (not finite).
+fn verify(
+    model: &Model,
+    ws: &mut Workspace,
+    input: &StaticsInput<'_>,
+    lambda: f64,
+) -> core::result::Result<(bool, f64, f64, bool), &'static str> {
+    let nodes_finite =
+        ws.statics.chain.nodes.iter().all(|g| g.p.iter().all(|v| v.is_finite()) && g.r.iter().all(|v| v.is_finite()));
+    if !nodes_finite || ws.z.iter().any(|v| !v.is_finite()) {
+        return Err("the solution is not finite");
+    }
+    let n = model.n_dof;
+    if ws.jacobian_factored && ws.last_step > 0.0 && ws.last_step.is_finite() {
+        let (stable, lo, hi) = match ws.jac_stability {
+            Some(s) => s,
+            None => {
+                let s = projected_stiffness(&ws.jac, &mut ws.stability);
+                ws.jac_stability = Some(s);
+                s
+            }
+        };
+        if stable {
+            ws.dz.copy_from_slice(&ws.residual);
+            ws.lu.solve_in_place(&mut ws.dz);
+            let theta = scaled_norm(ws, n, &ws.dz) / ws.last_step;
+            if theta <= 0.25 {
+                return Ok((stable, lo, hi, true));
+            }
+        }
+    }
+    // The tangent at the solution itself.
+    prepare(ws, input, lambda);
+    evaluate(model, ws, &SolveOptions::default());
+    assemble_jacobian(model, ws);
+    ws.jacobian_factored = ws.lu.factor(&ws.jac);
+    let s = projected_stiffness(&ws.jac, &mut ws.stability);
+    ws.jac_stability = Some(s);
+    Ok((s.0, s.1, s.2, false))
+}
+
+#[allow(clippy::too_many_arguments)]
 fn newton(
     model: &Model,
     ws: &mut Workspace,
@@ -271,10 +590,17 @@ fn newton(
     opts: &SolveOptions,
     iterations: &mut usize,
     t0: Instant,
+    initial: bool,
 ) -> Attempt {
-    scale_loads(ws, input.loads, lambda);
+    prepare(ws, input, lambda);
     let m = ws.z.len();
-    let (mut merit, mut converged) = evaluate(model, ws, input, lambda, opts);
+    let n = model.n_dof;
+    let (mut merit, mut converged) = evaluate(model, ws, opts);
+    if initial {
+        store_rotations(ws);
+    } else if !step_turn_ok(ws, opts) {
+        return Attempt::Failed(TURN_EXCEEDED);
+    }
     let mut lm_mu = 0.0f64;
     // Chord (modified Newton) steps with the factorised Jacobian of the previous
     // solve: a warm start near it converges in a few residual evaluations. Each
@@ -292,13 +618,17 @@ fn newton(
             for i in 0..m {
                 ws.z[i] += ws.dz[i];
             }
-            let (mt, ct) = evaluate(model, ws, input, lambda, opts);
+            let (mt, ct) = evaluate(model, ws, opts);
             if !(mt.is_finite() && (ct || mt <= 0.0625 * merit)) {
                 std::mem::swap(&mut ws.z, &mut ws.z_trial);
-                let (m0, c0) = evaluate(model, ws, input, lambda, opts);
+                let (m0, c0) = evaluate(model, ws, opts);
                 merit = m0;
                 converged = c0;
                 break;
+            }
+            ws.last_step = scaled_norm(ws, n, &ws.dz);
+            if !step_turn_ok(ws, opts) {
+                return Attempt::Failed(TURN_EXCEEDED);
             }
             merit = mt;
             converged = ct;
@@ -315,7 +645,7 @@ fn newton(
             return Attempt::Failed("time limit reached");
         }
         *iterations += 1;
-        assemble_jacobian(model, ws, input, lambda);
+        assemble_jacobian(model, ws);
         // Newton step, then LM if the Newton step is unusable or does not descend.
         let mut accepted = false;
         ws.jacobian_factored = ws.lu.factor(&ws.jac);
@@ -330,22 +660,26 @@ fn newton(
                     ws.z_trial[i] = ws.z[i] + alpha * ws.dz[i];
                 }
                 std::mem::swap(&mut ws.z, &mut ws.z_trial);
-                let (mt, ct) = evaluate(model, ws, input, lambda, opts);
+                let (mt, ct) = evaluate(model, ws, opts);
                 if mt.is_finite() && (mt <= (1.0 - 1e-4 * alpha) * merit || ct) {
                     merit = mt;
                     converged = ct;
                     accepted = true;
+                    // A damped last step says nothing about the contraction: no carry-over.
+                    ws.last_step = if alpha == 1.0 { scaled_norm(ws, n, &ws.dz) } else { 0.0 };
                     break;
                 }
                 std::mem::swap(&mut ws.z, &mut ws.z_trial);
                 alpha *= 0.5;
             }
+            if accepted && !step_turn_ok(ws, opts) {
+                return Attempt::Failed(TURN_EXCEEDED);
+            }
         }
         if !accepted {
             // Levenberg-Marquardt on the row-scaled system (its factorisation replaces the Jacobian's).
             ws.jacobian_factored = false;
-            evaluate(model, ws, input, lambda, opts);
-            let n = model.n_dof;
+            evaluate(model, ws, opts);
             for i in 0..m {
                 let s = if i < n { 1.0 } else { ws.length_row_scale };
                 ws.rs[i] = s;
@@ -387,12 +721,13 @@ fn newton(
                         ws.z_trial[i] = ws.z[i] + ws.dz[i];
                     }
                     std::mem::swap(&mut ws.z, &mut ws.z_trial);
-                    let (mt, ct) = evaluate(model, ws, input, lambda, opts);
+                    let (mt, ct) = evaluate(model, ws, opts);
                     if mt.is_finite() && mt < merit {
                         merit = mt;
                         converged = ct;
                         lm_mu = (lm_mu * 0.3).max(1e-12);
                         ok = true;
+                        ws.last_step = 0.0;
                         break;
                     }
                     std::mem::swap(&mut ws.z, &mut ws.z_trial);
@@ -403,8 +738,11 @@ fn newton(
                 }
             }
             if !ok {
-                evaluate(model, ws, input, lambda, opts);
+                evaluate(model, ws, opts);
                 return Attempt::Failed("no descent step (Newton and Levenberg-Marquardt both failed)");
+            }
+            if !step_turn_ok(ws, opts) {
+                return Attempt::Failed(TURN_EXCEEDED);
             }
         }
     }
@@ -440,10 +778,10 @@ pub fn is_length_controlled(model: &Model, k: usize) -> bool {
 /// benchmarks and the estimators built on the forward problem.
 pub fn evaluate_system(model: &Model, ws: &mut Workspace, input: &StaticsInput<'_>, jacobian: bool) -> Result<f64> {
     check_input(model, input)?;
-    scale_loads(ws, input.loads, 1.0);
-    evaluate(model, ws, input, 1.0, &SolveOptions::default());
+    prepare(ws, input, 1.0);
+    evaluate(model, ws, &SolveOptions::default());
     if jacobian {
-        assemble_jacobian(model, ws, input, 1.0);
+        assemble_jacobian(model, ws);
     }
     Ok(ws.residual_norm)
 }

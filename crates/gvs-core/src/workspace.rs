@@ -3,8 +3,10 @@
 use crate::kinematics::PointLoad;
 use crate::linalg::DenseLu;
 use crate::model::{Control, Model};
+use crate::solver::StaticsInput;
+use crate::stability::StabilityBuffer;
 use crate::statics::{actuation_matrix, StaticsBuffer};
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// Buffers of the forward solver. One per thread; reuse it across solves.
 #[derive(Debug)]
@@ -36,6 +38,37 @@ pub struct Workspace {
     /// Whether `lu` holds the factorised Jacobian of a recent iterate (used for chord steps).
     pub(crate) jacobian_factored: bool,
     pub(crate) length_row_scale: f64,
+    /// Inputs of the state in `z` when it is a solution (the start of a
+    /// continuation from a warm start): actuation, loads, gravity.
+    pub(crate) prev_actuation: Vec<f64>,
+    pub(crate) prev_loads: Vec<PointLoad>,
+    pub(crate) prev_gravity: Vector3<f64>,
+    /// Whether `prev_*` hold the inputs `z` is in equilibrium with.
+    pub(crate) has_prev_input: bool,
+    /// The blended inputs of the current evaluation (continuation parameter lambda).
+    pub(crate) cur_actuation: Vec<f64>,
+    pub(crate) cur_gravity: Vector3<f64>,
+    /// Residual offset of the Newton homotopy `r(z) - (1 - lambda) r(z_start)`,
+    /// used for warm starts whose inputs are unknown.
+    pub(crate) offset: Vec<f64>,
+    pub(crate) offset_weight: f64,
+    /// Whether the current solve follows the Newton homotopy (inputs of the start unknown).
+    pub(crate) offset_mode: bool,
+
+    /// Rotations of the chain nodes at the previous accepted iterate and at the
+    /// last continuation point.
+    pub(crate) prev_rot: Vec<Matrix3<f64>>,
+    pub(crate) anchor_rot: Vec<Matrix3<f64>>,
+    /// Continuation tangent `dz/dlambda`.
+    pub(crate) tangent: Vec<f64>,
+    /// Scaled norm of the last accepted step.
+    pub(crate) last_step: f64,
+    /// Largest rotation of any section by one accepted step of the last solve, rad.
+    pub(crate) max_step_turn: f64,
+    /// Stability of the Jacobian held in `jac` (None: not yet computed for it).
+    pub(crate) jac_stability: Option<(bool, f64, f64)>,
+    /// Buffers of the projected-stiffness stability test.
+    pub(crate) stability: StabilityBuffer,
 }
 
 impl Workspace {
@@ -68,6 +101,23 @@ impl Workspace {
             k_max,
             length_row_scale,
             jacobian_factored: false,
+            prev_actuation: vec![0.0; model.actuators.len()],
+            prev_loads: Vec::with_capacity(8),
+            prev_gravity: Vector3::zeros(),
+            has_prev_input: false,
+            cur_actuation: vec![0.0; model.actuators.len()],
+            cur_gravity: Vector3::zeros(),
+            offset: vec![0.0; m],
+            offset_weight: 0.0,
+            offset_mode: false,
+
+            prev_rot: vec![Matrix3::identity(); model.segments.len() + 1],
+            anchor_rot: vec![Matrix3::identity(); model.segments.len() + 1],
+            tangent: vec![0.0; m],
+            last_step: 0.0,
+            max_step_turn: 0.0,
+            jac_stability: None,
+            stability: StabilityBuffer::new(n, m - n),
         }
     }
 
@@ -76,13 +126,36 @@ impl Workspace {
         &self.z[..self.statics.qe.len()]
     }
 
-    /// Sets the state (warm start): coordinates and all actuator forces.
+    /// Sets the state (warm start): coordinates and all actuator forces. The
+    /// inputs this state is in equilibrium with are not known, so a solve from
+    /// it that needs continuation follows the Newton homotopy
+    /// `r(z) - (1 - lambda) r(z_start)` from it; prefer
+    /// [`Workspace::set_state_with_input`] when the inputs are known.
     pub fn set_state(&mut self, model: &Model, q: &[f64], u: &[f64]) {
         let n = model.n_dof;
         self.z[..n].copy_from_slice(q);
         for (l, &k) in self.length_idx.iter().enumerate() {
             self.z[n + l] = u[k];
         }
+        self.has_prev_input = false;
+    }
+
+    /// Sets the state (warm start) of a solution of `input` (coordinates and all
+    /// actuator forces): a solve from it that needs continuation ramps the
+    /// actuation, the loads and gravity from `input` to the new inputs, starting
+    /// from this state.
+    pub fn set_state_with_input(&mut self, model: &Model, q: &[f64], u: &[f64], input: &StaticsInput<'_>) {
+        self.set_state(model, q, u);
+        self.record_input(input);
+    }
+
+    /// Records `input` as the inputs of the current state.
+    pub(crate) fn record_input(&mut self, input: &StaticsInput<'_>) {
+        self.prev_actuation.copy_from_slice(input.actuation);
+        self.prev_loads.clear();
+        self.prev_loads.extend_from_slice(input.loads);
+        self.prev_gravity = input.gravity;
+        self.has_prev_input = true;
     }
 
     /// All actuator forces of the current state, N.
@@ -98,11 +171,12 @@ impl Workspace {
         }
     }
 
-    /// Fills `u`: unknowns for length-controlled actuators, scaled commanded tensions for the others.
-    pub(crate) fn expand_u_scaled(&mut self, model: &Model, actuation: &[f64], lambda: f64) {
+    /// Fills `u`: unknowns for length-controlled actuators, the current
+    /// (blended) commanded tensions for the others.
+    pub(crate) fn expand_u_current(&mut self, model: &Model) {
         for (k, a) in model.actuators.iter().enumerate() {
             if a.control == Control::Force {
-                self.u[k] = actuation[k] * lambda;
+                self.u[k] = self.cur_actuation[k];
             }
         }
         self.expand_u(model);

@@ -451,6 +451,10 @@ impl PyEstimate {
                 gravity: m.gravity,
                 model_name: m.name.clone(),
                 model_n_dof: m.n_dof,
+                // The estimate's inputs are not a forward problem's: a warm start
+                // from this solution starts from its state alone.
+                actuation: Vec::new(),
+                loads: Vec::new(),
             }
         })
     }
