@@ -23,8 +23,8 @@
 use crate::error::{ConvergenceFailure, Error, Result};
 use crate::kinematics::PointLoad;
 use crate::lengths::{add_gradient_with, length_change, length_change_with};
-use crate::model::{Control, Model};
 use crate::lie::Se3;
+use crate::model::{Control, Model};
 use crate::stability::projected_stiffness;
 use crate::statics::{equilibrium_residual, tangent_stiffness};
 use crate::workspace::Workspace;
@@ -152,7 +152,11 @@ fn check_options(opts: &SolveOptions) -> Result<()> {
             format!("must be a positive angle in rad (or infinity), got {}", opts.max_section_turn),
         ));
     }
-    if opts.tolerance.is_nan() || opts.tolerance <= 0.0 || opts.length_tolerance.is_nan() || opts.length_tolerance <= 0.0 {
+    if opts.tolerance.is_nan()
+        || opts.tolerance <= 0.0
+        || opts.length_tolerance.is_nan()
+        || opts.length_tolerance <= 0.0
+    {
         return Err(Error::arg(
             "tolerance",
             format!("tolerances must be positive, got {} and {}", opts.tolerance, opts.length_tolerance),
@@ -227,7 +231,9 @@ fn continuation(
     t0: Instant,
 ) -> Result<SolveReport> {
     ws.z.copy_from_slice(&ws.z_start);
-    ws.jacobian_factored = false;
+    // The factorisation of the direct attempt serves the first predictor when it
+    // was made at the start (any nearby tangent does for a predictor).
+    ws.jacobian_factored = ws.jacobian_factored && ws.jac_z == ws.z_start;
     if !ws.offset_mode {
         // The start must be an equilibrium of its recorded inputs; otherwise
         // (a state set by hand, a state moved after its solve) use the Newton
@@ -270,18 +276,26 @@ fn continuation(
         ws.prev_rot.copy_from_slice(&ws.anchor_rot);
         steps += 1;
         ws.last_step = 0.0;
-        let ok = match newton(model, ws, input, target, opts, iterations, t0, false) {
+        // Points before the end need only lie in the basin of the path: looser
+        // tolerances there; the end is solved to the requested ones.
+        let step_opts = if target < 1.0 { intermediate(opts) } else { *opts };
+        let ok = match newton(model, ws, input, target, &step_opts, iterations, t0, false) {
             Attempt::Converged => {
                 let turn = max_turn(&ws.statics.chain.nodes, &ws.anchor_rot);
-                ws.max_step_turn = ws.max_step_turn.max(turn);
                 if turn > opts.max_section_turn {
                     last_reason = TURN_EXCEEDED;
-                    dl = dl.min((target - lambda) * 0.7 * opts.max_section_turn / turn);
+                    ws.last_turn = turn;
                     false
                 } else {
-                    match verify(model, ws, input, target) {
+                    let check = if target < 1.0 {
+                        verify_intermediate(model, ws, input, target)
+                    } else {
+                        verify(model, ws, input, target)
+                    };
+                    match check {
                         Ok(stab) if stab.0 => {
                             last_stab = stab;
+                            ws.max_step_turn = ws.max_step_turn.max(turn);
                             // Grow the step while the turn stays well inside the bound.
                             let grow = if turn > 0.0 { (0.7 * opts.max_section_turn / turn).min(2.0) } else { 2.0 };
                             dl = ((target - lambda) * grow.max(1.0)).max(dl.min(target - lambda));
@@ -308,7 +322,13 @@ fn continuation(
         if !ok {
             ws.z.copy_from_slice(&ws.z_start);
             ws.jacobian_factored = false;
-            dl = dl.min(0.5 * (target - lambda));
+            // A predictor or step that turned too far is cut in proportion to its turn.
+            let cut = if last_reason == TURN_EXCEEDED && ws.last_turn.is_finite() && ws.last_turn > 0.0 {
+                (0.7 * opts.max_section_turn / ws.last_turn).min(0.5)
+            } else {
+                0.5
+            };
+            dl = dl.min(cut * (target - lambda));
             if dl < 1e-4 {
                 let fail = failure(model, ws, last_reason, *iterations, t0);
                 if let Error::NotConverged(mut f) = fail {
@@ -320,6 +340,11 @@ fn continuation(
         }
     }
     Ok(finish(model, ws, input, *iterations, steps, t0, last_stab))
+}
+
+/// Tolerances of the intermediate points of a continuation.
+fn intermediate(opts: &SolveOptions) -> SolveOptions {
+    SolveOptions { tolerance: opts.tolerance.max(1e-4), length_tolerance: opts.length_tolerance.max(1e-7), ..*opts }
 }
 
 /// Looser tolerances for checking that a continuation start is an equilibrium.
@@ -436,8 +461,8 @@ fn evaluate(model: &Model, ws: &mut Workspace, opts: &SolveOptions) -> (f64, boo
         scale = scale.max(buf.qe[i].abs()).max(buf.bu[i].abs()).max((res[i] - buf.bu[i] + buf.qe[i]).abs());
     }
     for (l, &k) in ws.length_idx.iter().enumerate() {
-        res[n + l] = length_change_with(model, &model.actuators[k].path, &z[..n], Some(&buf.slot_strains))
-            - ws.cur_actuation[k];
+        res[n + l] =
+            length_change_with(model, &model.actuators[k].path, &z[..n], Some(&buf.slot_strains)) - ws.cur_actuation[k];
     }
     if ws.offset_weight != 0.0 {
         for (r, o) in res.iter_mut().zip(&ws.offset) {
@@ -495,6 +520,7 @@ fn assemble_jacobian(model: &Model, ws: &mut Workspace) {
         }
     }
     ws.jac_stability = None;
+    ws.jac_z.copy_from_slice(&ws.z);
 }
 
 /// Scaled norm of a step or correction in the unknowns: coordinates as they
@@ -533,9 +559,13 @@ fn store_rotations(ws: &mut Workspace) {
 /// After an accepted step: its turn, checked against the bound.
 fn step_turn_ok(ws: &mut Workspace, opts: &SolveOptions) -> bool {
     let turn = max_turn(&ws.statics.chain.nodes, &ws.prev_rot);
+    ws.last_turn = turn;
+    if turn > opts.max_section_turn {
+        return false;
+    }
     ws.max_step_turn = ws.max_step_turn.max(turn);
     store_rotations(ws);
-    turn <= opts.max_section_turn
+    true
 }
 
 /// The stability of the converged state `ws.z` at load fraction `lambda`:
@@ -579,6 +609,32 @@ fn verify(
     let s = projected_stiffness(&ws.jac, &mut ws.stability);
     ws.jac_stability = Some(s);
     Ok((s.0, s.1, s.2, false))
+}
+
+/// The stability at an intermediate continuation point: the tangent of the
+/// corrector's last Newton iteration (or of the previous point) serves, the
+/// end point is tested exactly by [`verify`].
+fn verify_intermediate(
+    model: &Model,
+    ws: &mut Workspace,
+    input: &StaticsInput<'_>,
+    lambda: f64,
+) -> core::result::Result<(bool, f64, f64, bool), &'static str> {
+    if !ws.jac_z.iter().all(|v| v.is_finite()) {
+        return verify(model, ws, input, lambda);
+    }
+    if ws.z.iter().any(|v| !v.is_finite()) {
+        return Err("the solution is not finite");
+    }
+    let s = match ws.jac_stability {
+        Some(s) => s,
+        None => {
+            let s = projected_stiffness(&ws.jac, &mut ws.stability);
+            ws.jac_stability = Some(s);
+            s
+        }
+    };
+    Ok((s.0, s.1, s.2, true))
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -13,9 +13,9 @@
 //! By Sylvester's law of inertia this is the same test as "the bordered KKT
 //! matrix `[[H, B_L], [B_L^T, 0]]` has exactly `n_L` negative eigenvalues".
 
+use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
-use faer::diag::Diag;
 use faer::{Mat, Par};
 use nalgebra::DMatrix;
 

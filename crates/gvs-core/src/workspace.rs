@@ -65,6 +65,10 @@ pub struct Workspace {
     pub(crate) last_step: f64,
     /// Largest rotation of any section by one accepted step of the last solve, rad.
     pub(crate) max_step_turn: f64,
+    /// Turn of the last measured step, rad.
+    pub(crate) last_turn: f64,
+    /// The unknowns at which `jac` was assembled.
+    pub(crate) jac_z: Vec<f64>,
     /// Stability of the Jacobian held in `jac` (None: not yet computed for it).
     pub(crate) jac_stability: Option<(bool, f64, f64)>,
     /// Buffers of the projected-stiffness stability test.
@@ -116,6 +120,8 @@ impl Workspace {
             tangent: vec![0.0; m],
             last_step: 0.0,
             max_step_turn: 0.0,
+            last_turn: 0.0,
+            jac_z: vec![f64::NAN; m],
             jac_stability: None,
             stability: StabilityBuffer::new(n, m - n),
         }
