@@ -71,6 +71,15 @@ class StaticSolution:
     def continuation_steps(self) -> int:
         """Load-continuation steps (0 when the direct solve converged)."""
     @property
+    def stable(self) -> bool:
+        """True: the projected tangent stiffness is positive definite."""
+    @property
+    def min_projected_eigenvalue(self) -> float:
+        """Smallest eigenvalue of the tangent stiffness on the constraint null space (units of K)."""
+    @property
+    def max_step_turn(self) -> float:
+        """Largest rotation of any section by one accepted solver step, rad."""
+    @property
     def solve_time_s(self) -> float:
         """Wall time of the solve inside gvs-core, s."""
     @property
@@ -131,8 +140,10 @@ class Model:
         start: StaticSolution | None = None,
         max_iterations: int | None = None,
         max_time_s: float | None = None,
+        max_section_turn: float | None = None,
     ) -> StaticSolution:
-        """Forward statics; loads are (at_m, force (3,) N, moment (3,) N m), global."""
+        """Forward statics (stable equilibria connected to the start only); loads are
+        (at_m, force (3,) N, moment (3,) N m), global."""
     @property
     def links(self) -> list[tuple[str, str, float, float]]:
         """(name, "soft" or "rigid", start m, length m) per link, in chain order."""

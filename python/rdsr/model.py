@@ -227,8 +227,9 @@ class Model:
         *,
         max_iterations: int | None = None,
         max_time_s: float | None = None,
+        max_section_turn: float | None = None,
     ) -> StaticSolution:
-        """Forward statics: the equilibrium shape, actuator forces and sensor lengths.
+        """Forward statics: the stable equilibrium shape, actuator forces and sensor lengths.
 
         Args:
             actuation: shape (n_actuators,): per actuator its length change, m
@@ -238,6 +239,13 @@ class Model:
             start: a previous solution of this model to warm-start from.
             max_iterations: Newton iterations per attempt (core default 60).
             max_time_s: wall-time cap of the solve, s (core default 2).
+            max_section_turn: largest rotation of any section by one solver step,
+                rad (core default 0.5). A direct solve with a larger step, or
+                one that ends on an unstable equilibrium, continues in load and
+                actuation from its start (the straight arm, or ``start`` and
+                its inputs), so that the answer is the stable equilibrium
+                connected to the start (``solution.stable``,
+                ``solution.min_projected_eigenvalue``).
 
         The solution keeps ``loads`` (as ``(at_m, force, moment)`` tuples,
         ``solution.loads``) and ``actuation`` (``solution.actuation``) for
@@ -245,7 +253,8 @@ class Model:
 
         Raises:
             ValueError: a malformed argument (the message names it and the expected shape).
-            rdsr.ConvergenceError: the solver did not converge (carries ``reason``,
+            rdsr.ConvergenceError: the solver found no stable equilibrium connected
+                to its start, or did not converge (carries ``reason``,
                 ``iterations``, ``residual_norm``, ``q``, ``u``).
         """
         return self._core.solve(
@@ -255,6 +264,7 @@ class Model:
             start=start,
             max_iterations=max_iterations,
             max_time_s=max_time_s,
+            max_section_turn=max_section_turn,
         )
 
     # ----------------------------------------------------------- geometry ----

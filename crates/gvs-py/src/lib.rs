@@ -300,8 +300,11 @@ impl PyModel {
     /// start: a StaticSolution of this model to warm-start from.
     /// max_iterations: Newton iterations per attempt (default 60).
     /// max_time_s: wall-time cap, s (default 2).
-    /// Raises ConvergenceError (with diagnostics) if the solver does not converge.
-    #[pyo3(signature = (actuation, loads, gravity=None, start=None, max_iterations=None, max_time_s=None))]
+    /// max_section_turn: largest rotation of any section by one solver step, rad
+    /// (default 0.5); a larger step makes the solver continue in load from its start.
+    /// Raises ConvergenceError (with diagnostics) if the solver does not find a
+    /// stable equilibrium connected to its start.
+    #[pyo3(signature = (actuation, loads, gravity=None, start=None, max_iterations=None, max_time_s=None, max_section_turn=None))]
     #[allow(clippy::too_many_arguments)]
     fn solve<'py>(
         &self,
@@ -312,6 +315,7 @@ impl PyModel {
         start: Option<Bound<'py, PyStaticSolution>>,
         max_iterations: Option<usize>,
         max_time_s: Option<f64>,
+        max_section_turn: Option<f64>,
     ) -> PyResult<PyStaticSolution> {
         guard(|| {
             let model = &self.model;
@@ -330,6 +334,14 @@ impl PyModel {
                     return Err(PyValueError::new_err(format!("max_time_s: must be a finite number > 0, got {t}")));
                 }
                 opts.max_time_s = t;
+            }
+            if let Some(t) = max_section_turn {
+                if t.is_nan() || t <= 0.0 {
+                    return Err(PyValueError::new_err(format!(
+                        "max_section_turn: must be an angle > 0 in rad (or inf), got {t}"
+                    )));
+                }
+                opts.max_section_turn = t;
             }
             let start_sol = start.as_ref().map(|s| &s.get().solution);
             if let Some(s) = start_sol {
@@ -636,6 +648,27 @@ impl PyStaticSolution {
     #[getter]
     fn continuation_steps(&self) -> usize {
         self.solution.report.continuation_steps
+    }
+
+    /// Always True for a returned solution: the tangent stiffness is positive
+    /// definite on the null space of the length constraints (a solve that finds
+    /// no stable equilibrium connected to its start raises ConvergenceError).
+    #[getter]
+    fn stable(&self) -> bool {
+        self.solution.report.stable
+    }
+
+    /// Smallest eigenvalue of the tangent stiffness projected on the null space
+    /// of the length constraints (units of the generalised stiffness K).
+    #[getter]
+    fn min_projected_eigenvalue(&self) -> f64 {
+        self.solution.report.min_projected_eigenvalue
+    }
+
+    /// Largest rotation of any section by one accepted solver step, rad.
+    #[getter]
+    fn max_step_turn(&self) -> f64 {
+        self.solution.report.max_step_turn
     }
 
     /// Wall time of the solve measured inside gvs-core, s.

@@ -1,0 +1,97 @@
+//! The stable-branch campaign: on the paper robot with a rich strain basis,
+//! seeded random rod configurations (inside the paper's range) with random tip
+//! and mid-body forces up to 3 N, each solved directly (the default solver)
+//! and by a 20-step ramp of plain warm-started Newton solves from the straight
+//! arm. Prints how often they agree (tip within 1e-7 m), how often the solver
+//! refuses because the ramp ends on an unstable equilibrium, and the worst
+//! disagreement. Usage:
+//! `cargo run --release -p gvs-core --example stable_branch -- [cases] [order] [intervals] [torsion-only]`
+
+use gvs_core::kinematics::{forward, frame_at, ChainBuffer, PointLoad};
+use gvs_core::{solve_statics, Error, Model, SolveOptions, StaticsInput, Workspace};
+use nalgebra::Vector3;
+
+fn tip(model: &Model, q: &[f64]) -> Vector3<f64> {
+    let mut buf = ChainBuffer::new(model);
+    forward(model, &mut buf, q);
+    frame_at(model, &buf, q, &model.locate(model.length).unwrap()).p
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let cases: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(200);
+    let order: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(6);
+    let intervals: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(32);
+    let torsion_only = args.get(4).is_some_and(|a| a == "torsion-only");
+    let strain = if torsion_only {
+        format!("torsion = {order}, bend_y = 3, bend_z = 3, elongation = 0")
+    } else {
+        format!("torsion = {o}, bend_y = {o}, bend_z = {o}, elongation = {o}, shear_y = {o}, shear_z = {o}", o = order)
+    };
+    let text = include_str!("../../../python/rdsr/robots/rdsr_2module.toml")
+        .replace("strain = { bend_y = 3, bend_z = 3, elongation = 0 }", &format!("strain = {{ {strain} }}"))
+        .replace("intervals = 8 ", &format!("intervals = {intervals} "));
+    let model = Model::from_toml_str(&text).expect("robot file");
+    println!("basis: {strain}; {intervals} intervals per module; {} DOF; {cases} cases", model.n_dof);
+    let plain =
+        SolveOptions { max_section_turn: f64::INFINITY, continuation: false, accept_unstable: true, ..Default::default() };
+    let mut seed = 7u64;
+    let mut rnd = move || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut agreed, mut refused, mut ramp_failed, mut wrong, mut unstable_returned) = (0, 0, 0, 0, 0);
+    let mut worst = 0.0f64;
+    let t0 = std::time::Instant::now();
+    for _ in 0..cases {
+        let rods: Vec<f64> = (0..6).map(|k| if k < 3 { 0.14 + 0.04 * rnd() } else { 0.26 + 0.09 * rnd() }).collect();
+        let act = model.actuation_from_rod_lengths(&rods).unwrap();
+        let mut loads = Vec::new();
+        for x in [model.length, 0.5 * model.length] {
+            let d = Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize();
+            loads.push(PointLoad::at(&model, x, d * (3.0 * rnd()), Vector3::zeros()).unwrap());
+        }
+        // Reference ramp.
+        let mut wr = Workspace::new(&model);
+        let mut reference = None;
+        for k in 1..=20 {
+            let l = k as f64 / 20.0;
+            let a: Vec<f64> = act.iter().map(|v| v * l).collect();
+            let ld: Vec<PointLoad> = loads.iter().map(|p| PointLoad { force: p.force * l, ..*p }).collect();
+            let input = StaticsInput { actuation: &a, loads: &ld, gravity: model.gravity * l };
+            match solve_statics(&model, &mut wr, &input, k > 1, &plain) {
+                Ok(r) if k == 20 => reference = Some((tip(&model, wr.q()), r.stable)),
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+        let mut ws = Workspace::new(&model);
+        let input = StaticsInput { actuation: &act, loads: &loads, gravity: model.gravity };
+        let got = solve_statics(&model, &mut ws, &input, false, &SolveOptions::default());
+        if let Ok(r) = &got {
+            if !r.stable {
+                unstable_returned += 1;
+            }
+        }
+        match (got, reference) {
+            (Ok(_), Some((want, true))) => {
+                let e = (tip(&model, ws.q()) - want).norm();
+                worst = worst.max(e);
+                if e < 1e-7 {
+                    agreed += 1
+                } else {
+                    wrong += 1
+                }
+            }
+            (Err(Error::NotConverged(_)), Some((_, false))) => refused += 1,
+            (_, None) => ramp_failed += 1,
+            _ => wrong += 1,
+        }
+    }
+    println!("agree with the ramp (tip < 1e-7 m): {agreed}");
+    println!("refused, ramp ends unstable:       {refused}");
+    println!("ramp did not reach the end:        {ramp_failed}");
+    println!("disagreements:                     {wrong}");
+    println!("unstable returned as converged:    {unstable_returned}");
+    println!("worst tip difference where both converged stably: {worst:.2e} m; {:.1} s", t0.elapsed().as_secs_f64());
+}
