@@ -8,6 +8,7 @@ pub mod inverse;
 pub mod kinematics;
 pub mod lengths;
 pub mod lie;
+pub mod limits;
 pub mod linalg;
 pub mod model;
 pub mod quadrature;
@@ -20,6 +21,7 @@ pub mod statics;
 pub mod workspace;
 
 pub use error::{ConvergenceFailure, Error, Result};
+pub use limits::Limits;
 pub use model::Model;
 pub use solution::{LoadSpec, StaticSolution};
 pub use solver::{solve_statics, SolveOptions, SolveReport, StaticsInput};

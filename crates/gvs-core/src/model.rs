@@ -4,9 +4,11 @@
 use crate::basis::{BasisPoint, StrainBasis, COMPONENT_NAMES};
 use crate::error::{Error, Result};
 use crate::lie::Se3;
+use crate::limits::{fmt_bytes, Limits};
 use crate::quadrature::gauss_legendre_unit;
 use crate::robot_file::{ArcLength, CalibrationSpec, RobotSpec};
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 /// Largest number of Magnus intervals per soft link.
 pub const MAX_INTERVALS: usize = 4096;
@@ -291,9 +293,69 @@ fn cowper_annulus(nu: f64, ri: f64, ro: f64) -> f64 {
     6.0 * (1.0 + nu) * a / ((7.0 + 6.0 * nu) * a + (20.0 + 12.0 * nu) * m2)
 }
 
+/// Largest magnitude of a derived quantity the solver multiplies further
+/// (stiffness, gravity-load scale, offset radii and their squares): the solver
+/// squares Jacobian entries (`J^T J`), so they must stay below `sqrt(f64::MAX)`
+/// with room for sums over coordinates.
+pub const SCALE_MAX: f64 = 1e150;
+
+/// Smallest stiffness `K_ii` the solver can invert without underflow in `J^T J`.
+pub const SCALE_MIN: f64 = 1e-150;
+
+/// A number for messages: plain when moderate, scientific when tiny or huge.
+fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e15).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// `Ok(v)` if derived quantity `v` is finite and within `[lo, SCALE_MAX]` in magnitude;
+/// else a robot-file error at `key` naming `what` and `inputs`.
+fn derived(key: &str, what: &str, v: f64, lo: f64, inputs: &str) -> Result<f64> {
+    if v.is_finite() && v.abs() <= SCALE_MAX && (lo == 0.0 || v.abs() >= lo) {
+        return Ok(v);
+    }
+    let range = if lo == 0.0 { format!("|x| <= {SCALE_MAX:e}") } else { format!("{lo:e} <= x <= {SCALE_MAX:e}") };
+    let why = if !v.is_finite() {
+        "overflows"
+    } else if v.abs() > SCALE_MAX {
+        "is too large for the solver"
+    } else {
+        "underflows"
+    };
+    Err(Error::robot(key, format!("{inputs}: derived {what} = {} {why} (allowed {range})", num(v))))
+}
+
 impl Model {
-    /// Parses and validates a robot file.
+    /// Parses and validates a robot file with the default [`Limits`].
     pub fn from_toml_str(text: &str) -> Result<Self> {
+        Self::from_toml_str_with_limits(text, &Limits::default())
+    }
+
+    /// Parses and validates a robot file given as bytes read from `source`
+    /// (a file name for messages): text that is not UTF-8 is a
+    /// [`Error::RobotFile`] naming `source`, the byte offset and the line.
+    pub fn from_toml_bytes_with_limits(bytes: &[u8], source: &str, limits: &Limits) -> Result<Self> {
+        let text = std::str::from_utf8(bytes).map_err(|e| {
+            let at = e.valid_up_to();
+            let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+            Error::RobotFile {
+                key: "<file>".into(),
+                message: format!(
+                    "{source}: not UTF-8 text: invalid byte 0x{:02x} at byte offset {at}",
+                    bytes[at]
+                ),
+                line: Some(line),
+            }
+        })?;
+        Self::from_toml_str_with_limits(text, limits)
+    }
+
+    /// Parses and validates a robot file, refusing one whose model would
+    /// exceed `limits` (see [`crate::limits`]) before allocating it.
+    pub fn from_toml_str_with_limits(text: &str, limits: &Limits) -> Result<Self> {
         let de = toml::Deserializer::parse(text).map_err(|e| toml_error(text, "", &e))?;
         let spec: RobotSpec = serde_path_to_error::deserialize(de).map_err(|e| {
             let mut key = e.path().to_string();
@@ -303,7 +365,7 @@ impl Model {
             }
             toml_error(text, &key, e.inner())
         })?;
-        Self::from_spec(&spec).map_err(|e| match e {
+        Self::from_spec_with_limits(&spec, limits).map_err(|e| match e {
             Error::RobotFile { key, message, line: None } => {
                 let line = line_of_key(text, &key);
                 Error::RobotFile { key, message, line }
@@ -313,8 +375,17 @@ impl Model {
     }
 
     /// Validates a deserialised robot description and precomputes everything
-    /// that does not depend on `q`.
+    /// that does not depend on `q`, with the default [`Limits`].
     pub fn from_spec(spec: &RobotSpec) -> Result<Self> {
+        Self::from_spec_with_limits(spec, &Limits::default())
+    }
+
+    /// [`Model::from_spec`] refusing a model that would exceed `limits`: the
+    /// sizes are checked before `K`, the segments or the length quadrature are
+    /// allocated. Every derived quantity (section properties, stiffness, masses,
+    /// lengths, offsets, quadrature weights, rest lengths) is checked finite
+    /// and, where the solver multiplies it further, within [`SCALE_MAX`].
+    pub fn from_spec_with_limits(spec: &RobotSpec, limits: &Limits) -> Result<Self> {
         let disc = spec.discretization.clone();
         let default_intervals = disc.as_ref().and_then(|d| d.intervals).unwrap_or(8);
         let length_points = disc.as_ref().and_then(|d| d.length_points).unwrap_or(3);
@@ -382,11 +453,15 @@ impl Model {
 
         // Links.
         let mut links = Vec::with_capacity(spec.links.len());
+        let mut link_index: HashMap<&str, usize> = HashMap::with_capacity(spec.links.len());
         let mut start = 0.0;
-        let mut n_dof = 0;
+        let mut n_dof = 0usize;
+        let mut n_segments = 0usize;
+        // Lumped and distributed masses by source key, for the gravity-scale check.
+        let mut mass_sources: Vec<(String, f64)> = Vec::new();
         for (i, ls) in spec.links.iter().enumerate() {
             let key = format!("links[{i}]");
-            if links.iter().any(|l: &Link| l.name == ls.name) {
+            if link_index.insert(ls.name.as_str(), i).is_some() {
                 return Err(Error::robot(format!("{key}.name"), format!("duplicate link name {:?}", ls.name)));
             }
             let length = positive(&format!("{key}.length"), ls.length)?;
@@ -465,17 +540,41 @@ impl Model {
                             let rho = non_negative(&format!("{k}.density"), s.density.unwrap_or(0.0))?;
                             let area = std::f64::consts::PI * (ro * ro - ri * ri);
                             let inertia = std::f64::consts::PI * (ro.powi(4) - ri.powi(4)) / 4.0;
-                            (
-                                [
-                                    g * 2.0 * inertia,
-                                    e * inertia,
-                                    e * inertia,
-                                    e * area,
-                                    kappa * g * area,
-                                    kappa * g * area,
-                                ],
+                            let geom = format!("outer_radius = {}, inner_radius = {}", num(ro), num(ri));
+                            let rk = format!("{k}.outer_radius");
+                            derived(&rk, "area pi (r_o^2 - r_i^2)", area, f64::MIN_POSITIVE, &geom)?;
+                            derived(&rk, "second moment pi (r_o^4 - r_i^4) / 4", inertia, f64::MIN_POSITIVE, &geom)?;
+                            let sig = [
+                                g * 2.0 * inertia,
+                                e * inertia,
+                                e * inertia,
+                                e * area,
+                                kappa * g * area,
+                                kappa * g * area,
+                            ];
+                            let mat = format!(
+                                "{geom}, youngs_modulus = {}, shear modulus G = {}, shear coefficient = {}",
+                                num(e),
+                                num(g),
+                                num(kappa)
+                            );
+                            let mk = if s.shear_modulus.is_some() {
+                                format!("{k}.shear_modulus")
+                            } else {
+                                format!("{k}.youngs_modulus")
+                            };
+                            for (c, (v, name)) in sig.iter().zip(["GJ", "EIy", "EIz", "EA", "GAy", "GAz"]).enumerate() {
+                                let which = if c == 1 || c == 2 || c == 3 { format!("{k}.youngs_modulus") } else { mk.clone() };
+                                derived(&which, &format!("section stiffness {name}"), *v, SCALE_MIN, &mat)?;
+                            }
+                            let mpl = derived(
+                                &format!("{k}.density"),
+                                "mass per length rho A",
                                 rho * area,
-                            )
+                                0.0,
+                                &format!("density = {}, {geom}", num(rho)),
+                            )?;
+                            (sig, mpl)
                         }
                         (None, Some(st)) => {
                             let k = format!("{key}.stiffness");
@@ -487,6 +586,10 @@ impl Model {
                                 positive(&format!("{k}.GAy"), st.GAy)?,
                                 positive(&format!("{k}.GAz"), st.GAz)?,
                             ];
+                            for (v, name) in vals.iter().zip(["GJ", "EIy", "EIz", "EA", "GAy", "GAz"]) {
+                                let sk = format!("{k}.{name}");
+                                derived(&sk, &format!("section stiffness {name}"), *v, SCALE_MIN, &format!("{name} = {}", num(*v)))?;
+                            }
                             let m = non_negative(&format!("{key}.mass_per_length"), ls.mass_per_length.unwrap_or(0.0))?;
                             (vals, m)
                         }
@@ -504,8 +607,22 @@ impl Model {
                             format!("must be in 1..={MAX_INTERVALS}, got {intervals}"),
                         ));
                     }
+                    let mass_key = if ls.section.is_some() {
+                        format!("{key}.section.density")
+                    } else {
+                        format!("{key}.mass_per_length")
+                    };
+                    let link_mass = derived(
+                        &mass_key,
+                        "link mass",
+                        mass_per_length * length,
+                        0.0,
+                        &format!("mass per length = {} kg/m, length = {} m", num(mass_per_length), num(length)),
+                    )?;
+                    mass_sources.push((mass_key, link_mass));
                     let soft = SoftLink { basis, dof_offset: n_dof, section_stiffness, mass_per_length, intervals };
                     n_dof += soft.basis.n_dof();
+                    n_segments += intervals;
                     LinkKind::Soft(soft)
                 }
                 "rigid" => {
@@ -521,6 +638,8 @@ impl Model {
                         }
                     }
                     let mass = non_negative(&format!("{key}.mass"), ls.mass.unwrap_or(0.0))?;
+                    mass_sources.push((format!("{key}.mass"), mass));
+                    n_segments += 1;
                     LinkKind::Rigid(RigidLink { twist: Vector6::new(0.0, 0.0, 0.0, length, 0.0, 0.0), mass })
                 }
                 other => {
@@ -532,18 +651,39 @@ impl Model {
             };
             links.push(Link { name: ls.name.clone(), start, length, kind });
             start += length;
+            derived(
+                &format!("{key}.length"),
+                "backbone length to the link's end",
+                start,
+                0.0,
+                &format!("length = {}", num(length)),
+            )?;
+            // The kinematic Jacobian of a point scales with L^2.
+            derived(
+                &format!("{key}.length"),
+                "kinematic Jacobian scale L^2 (backbone length to the link's end, squared)",
+                start * start,
+                0.0,
+                &format!("length = {}", num(length)),
+            )?;
         }
         let total_length = start;
         if n_dof == 0 {
             return Err(Error::robot("links", "the chain has no soft link: nothing can deform"));
         }
 
-        // Actuators.
-        let mut length_slots = Vec::new();
+        // Sizes, before anything of size n^2, segments or quadrature is allocated.
+        check_dense_size(spec, n_dof, n_segments, limits)?;
+
+        // Actuators and sensors: validated first, their quadrature sized and
+        // checked against the limits, then built.
+        let index = PathIndex::new(&links, total_length);
         let mut actuators: Vec<Actuator> = Vec::with_capacity(spec.actuators.len());
+        let mut path_names: HashSet<&str> = HashSet::with_capacity(spec.actuators.len() + spec.sensors.len());
+        let mut n_points = 0usize;
         for (i, a) in spec.actuators.iter().enumerate() {
             let key = format!("actuators[{i}]");
-            if actuators.iter().any(|x| x.name == a.name) {
+            if !path_names.insert(a.name.as_str()) {
                 return Err(Error::robot(format!("{key}.name"), format!("duplicate actuator name {:?}", a.name)));
             }
             let control = match a.control.as_str() {
@@ -576,23 +716,26 @@ impl Model {
                     Routing::Helical { radius, angle, turns_per_m: finite(&format!("{key}.helix_turns_per_m"), t)? }
                 }
             };
+            check_routing(&key, &routing)?;
             let rod_bending_stiffness = match &a.rod {
                 None => 0.0,
                 Some(r) => {
                     let er = positive(&format!("{key}.rod.youngs_modulus"), r.youngs_modulus)?;
                     let rr = positive(&format!("{key}.rod.radius"), r.radius)?;
-                    er * std::f64::consts::PI * rr.powi(4) / 4.0
+                    derived(
+                        &format!("{key}.rod.youngs_modulus"),
+                        "rod bending stiffness E_r pi r_r^4 / 4",
+                        er * std::f64::consts::PI * rr.powi(4) / 4.0,
+                        0.0,
+                        &format!("youngs_modulus = {}, radius = {}", num(er), num(rr)),
+                    )?
                 }
             };
-            let path = length_path(&links, routing, s, e, length_points, &mut length_slots);
-            if path.points.is_empty() {
-                return Err(Error::robot(
-                    format!("{key}.end"),
-                    format!(
-                        "span [{s}, {e}] m lies on rigid links only: the actuator can neither stretch nor load the arm"
-                    ),
-                ));
+            let count = index.count_points(s, e, length_points);
+            if count == 0 {
+                return Err(rigid_only(&key, s, e));
             }
+            n_points = n_points.saturating_add(count);
             let nominal_length = match a.nominal_length {
                 Some(v) => positive(&format!("{key}.nominal_length"), v)?,
                 None => e - s,
@@ -605,20 +748,31 @@ impl Model {
                 end: e,
                 nominal_length,
                 rod_bending_stiffness,
-                path,
+                path: LengthPath::default(),
             });
         }
+        // Rods add to the bending stiffness of the links they pass (bounded
+        // here by the sum over all rods).
+        let rods: f64 = actuators.iter().map(|a| a.rod_bending_stiffness).sum();
+        for (li, link) in links.iter().enumerate() {
+            let LinkKind::Soft(soft) = &link.kind else { continue };
+            derived(
+                &format!("links[{li}]"),
+                "bending stiffness of the section plus all rods",
+                soft.section_stiffness[1].max(soft.section_stiffness[2]) + rods,
+                0.0,
+                &format!("section {} N m^2, rods {} N m^2", num(soft.section_stiffness[1]), num(rods)),
+            )?;
+        }
 
-        // Sensors.
-        let mut sensors: Vec<Sensor> = Vec::with_capacity(spec.sensors.len());
+        let mut pending_sensors = Vec::with_capacity(spec.sensors.len());
         for (i, sp) in spec.sensors.iter().enumerate() {
             let key = format!("sensors[{i}]");
-            if sensors.iter().any(|x| x.name == sp.name) || actuators.iter().any(|x| x.name == sp.name) {
+            if !path_names.insert(sp.name.as_str()) {
                 return Err(Error::robot(format!("{key}.name"), format!("duplicate name {:?}", sp.name)));
             }
-            let li = links
-                .iter()
-                .position(|l| l.name == sp.link)
+            let li = *link_index
+                .get(sp.link.as_str())
                 .ok_or_else(|| Error::robot(format!("{key}.link"), format!("no link named {:?}", sp.link)))?;
             let link = &links[li];
             if !matches!(link.kind, LinkKind::Soft(_)) {
@@ -641,6 +795,7 @@ impl Model {
             let radius = non_negative(&format!("{key}.radius"), sp.radius)?;
             let angle = finite(&format!("{key}.angle_deg"), sp.angle_deg)?.to_radians();
             let routing = Routing::Straight { radius, angle };
+            check_routing(&key, &routing)?;
             if let Some(c) = &sp.calibration {
                 finite(&format!("{key}.calibration.a"), c.a)?;
                 finite(&format!("{key}.calibration.b"), c.b)?;
@@ -650,8 +805,32 @@ impl Model {
                 }
             }
             let (gs, ge) = (link.start + s, link.start + e.min(link.length));
-            let path = length_path(&links, routing, gs, ge, length_points, &mut length_slots);
+            n_points = n_points.saturating_add(index.count_points(gs, ge, length_points));
+            pending_sensors.push((key, li, gs, ge, routing));
+        }
+        check_total_size(spec, n_dof, n_segments, n_points, limits)?;
+
+        let mut slots = SlotTable::default();
+        for (i, a) in actuators.iter_mut().enumerate() {
+            a.path = length_path(&links, &index, a.routing, a.start, a.end, length_points, &mut slots);
+            let key = format!("actuators[{i}]");
+            if a.path.points.is_empty() {
+                return Err(rigid_only(&key, a.start, a.end));
+            }
+            check_path(&key, &a.path)?;
+        }
+        let mut sensors: Vec<Sensor> = Vec::with_capacity(spec.sensors.len());
+        for ((key, li, gs, ge, routing), sp) in pending_sensors.into_iter().zip(&spec.sensors) {
+            let path = length_path(&links, &index, routing, gs, ge, length_points, &mut slots);
+            check_path(&key, &path)?;
             let rest_length: f64 = path.points.iter().map(|p| p.weight * p.reference_norm).sum();
+            derived(
+                &format!("{key}.end"),
+                "rest length",
+                rest_length,
+                f64::MIN_POSITIVE,
+                &format!("span [{}, {}] m", num(gs), num(ge)),
+            )?;
             sensors.push(Sensor {
                 name: sp.name.clone(),
                 link: li,
@@ -663,7 +842,7 @@ impl Model {
                 path,
             });
         }
-
+        let length_slots = slots.slots;
         // Segments.
         let mut segments = Vec::new();
         let mut segment_basis = Vec::new();
@@ -702,6 +881,7 @@ impl Model {
             length_slots,
         };
         model.stiffness = model.assemble_stiffness();
+        model.check_stiffness()?;
 
         // Mass points: two Gauss points per soft segment, the middle of rigid links, point masses.
         let mut masses = Vec::new();
@@ -723,9 +903,20 @@ impl Model {
                 }
             }
         }
+        // Segment ends, running maximum: the first segment whose end reaches x
+        // is the first whose running maximum does (what `locate` scans for).
+        let mut reach = Vec::with_capacity(if spec.masses.is_empty() { 0 } else { model.segments.len() });
+        if !spec.masses.is_empty() {
+            let mut m = f64::NEG_INFINITY;
+            for sg in &model.segments {
+                m = m.max(sg.x0 + sg.h);
+                reach.push(m);
+            }
+        }
         for (i, m) in spec.masses.iter().enumerate() {
             let key = format!("masses[{i}]");
             let mass = non_negative(&format!("{key}.mass"), m.mass)?;
+            mass_sources.push((format!("{key}.mass"), mass));
             let x = match &m.at {
                 ArcLength::Metres(x) => *x,
                 ArcLength::Named(n) if n == "tip" => total_length,
@@ -736,7 +927,7 @@ impl Model {
                     ))
                 }
             };
-            let point = model.locate(x).map_err(|_| {
+            let point = model.locate_sorted(&reach, x).ok_or_else(|| {
                 Error::robot(
                     format!("{key}.at"),
                     format!("{x} m lies outside the backbone [0, {}] m", fmt_len(total_length)),
@@ -744,6 +935,7 @@ impl Model {
             })?;
             masses.push(MassPoint { point, mass });
         }
+        check_gravity_scale(&mass_sources, &model.gravity, total_length)?;
         masses.sort_by_key(|m| m.point.segment);
         let mut ranges = vec![(0, 0); model.segments.len()];
         let mut k = 0;
@@ -757,6 +949,48 @@ impl Model {
         model.mass_points = masses;
         model.mass_ranges = ranges;
         Ok(model)
+    }
+
+    /// [`Model::locate`] by bisection over `reach`, the running maximum of the
+    /// segment ends; `None` off the backbone.
+    fn locate_sorted(&self, reach: &[f64], x: f64) -> Option<ChainPoint> {
+        let tol = 1e-12 * self.length.max(1.0);
+        if !x.is_finite() || x < -tol || x > self.length + tol {
+            return None;
+        }
+        let x = x.clamp(0.0, self.length);
+        let si = reach.partition_point(|&r| x > r).min(self.segments.len() - 1);
+        Some(self.locate_in_segment(si, x))
+    }
+
+    /// Every entry of `K` finite and its diagonal within [`SCALE_MIN`, `SCALE_MAX`].
+    fn check_stiffness(&self) -> Result<()> {
+        for (li, link) in self.links.iter().enumerate() {
+            let LinkKind::Soft(s) = &link.kind else { continue };
+            let n = s.basis.n_dof();
+            let o = s.dof_offset;
+            let inputs = format!(
+                "length = {} m, section stiffness [GJ, EIy, EIz, EA, GAy, GAz] = [{}]",
+                num(link.length),
+                s.section_stiffness.iter().map(|v| num(*v)).collect::<Vec<_>>().join(", ")
+            );
+            for i in 0..n {
+                derived(
+                    &format!("links[{li}]"),
+                    &format!("generalised stiffness K[{}][{}]", o + i, o + i),
+                    self.stiffness[(o + i, o + i)],
+                    SCALE_MIN,
+                    &inputs,
+                )?;
+                for j in 0..n {
+                    let v = self.stiffness[(o + i, o + j)];
+                    if !v.is_finite() {
+                        derived(&format!("links[{li}]"), &format!("K[{}][{}]", o + i, o + j), v, 0.0, &inputs)?;
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Bending stiffness added by rods to soft link `li` at arc length `x`.
@@ -776,7 +1010,8 @@ impl Model {
 
     fn assemble_stiffness(&self) -> DMatrix<f64> {
         let mut kmat = DMatrix::zeros(self.n_dof, self.n_dof);
-        for (li, link) in self.links.iter().enumerate() {
+        let rods: Vec<&Actuator> = self.actuators.iter().filter(|a| a.rod_bending_stiffness != 0.0).collect();
+        for link in &self.links {
             let LinkKind::Soft(s) = &link.kind else { continue };
             // Split at rod ends inside the link so Sigma is constant on each piece.
             let mut cuts = vec![link.start, link.start + link.length];
@@ -792,17 +1027,32 @@ impl Model {
             let max_order = s.basis.orders.iter().flatten().copied().max().unwrap_or(0);
             let (nodes, weights) = gauss_legendre_unit(max_order + 1);
             let n = s.basis.n_dof();
+            // Columns grouped by strain component: only pairs of one component meet in Sigma.
+            let mut groups: [Vec<usize>; 6] = Default::default();
+            let probe = BasisPoint::at(0.5);
+            for i in 0..n {
+                groups[s.basis.column_entry(&probe, i).0].push(i);
+            }
+            let mut entries = vec![(0usize, 0.0f64); n];
             for piece in cuts.windows(2) {
                 let (a, b) = (piece[0], piece[1]);
-                let sig = self.section_stiffness_at(li, 0.5 * (a + b));
+                // `section_stiffness_at` over the rods only (zero terms do not change the sum).
+                let mid = 0.5 * (a + b);
+                let r: f64 = rods.iter().filter(|a| a.start <= mid && mid <= a.end).map(|a| a.rod_bending_stiffness).sum();
+                let mut sig = s.section_stiffness;
+                sig[1] += r;
+                sig[2] += r;
                 for (t, w) in nodes.iter().zip(&weights) {
                     let x = a + t * (b - a);
                     let bp = BasisPoint::at((x - link.start) / link.length);
-                    for i in 0..n {
-                        let (ci, vi) = s.basis.column_entry(&bp, i);
-                        for j in 0..n {
-                            let (cj, vj) = s.basis.column_entry(&bp, j);
-                            if ci == cj {
+                    for (i, e) in entries.iter_mut().enumerate() {
+                        *e = s.basis.column_entry(&bp, i);
+                    }
+                    for g in &groups {
+                        for &i in g {
+                            let (ci, vi) = entries[i];
+                            for &j in g {
+                                let (_, vj) = entries[j];
                                 kmat[(s.dof_offset + i, s.dof_offset + j)] += w * (b - a) * sig[ci] * vi * vj;
                             }
                         }
@@ -872,16 +1122,145 @@ impl Model {
     }
 }
 
+/// Soft links in chain order with their ends and interval counts, to find the
+/// Magnus intervals a span `[s, e]` crosses without scanning the whole chain.
+struct PathIndex {
+    /// Indices of the soft links.
+    soft: Vec<usize>,
+    /// Start and end arc lengths of each soft link.
+    starts: Vec<f64>,
+    ends: Vec<f64>,
+    /// Number of intervals and width of one.
+    intervals: Vec<usize>,
+    widths: Vec<f64>,
+    /// `prefix[k]`: intervals of the soft links before the k-th.
+    prefix: Vec<usize>,
+    /// Slack covering the rounding of interval bounds, m.
+    tol: f64,
+}
+
+impl PathIndex {
+    fn new(links: &[Link], total_length: f64) -> Self {
+        let mut ix = PathIndex {
+            soft: Vec::new(),
+            starts: Vec::new(),
+            ends: Vec::new(),
+            intervals: Vec::new(),
+            widths: Vec::new(),
+            prefix: vec![0],
+            tol: 1e-12 * total_length.max(1.0),
+        };
+        for (li, link) in links.iter().enumerate() {
+            let LinkKind::Soft(s) = &link.kind else { continue };
+            ix.soft.push(li);
+            ix.starts.push(link.start);
+            ix.ends.push(link.start + link.length);
+            ix.intervals.push(s.intervals);
+            ix.widths.push(link.length / s.intervals as f64);
+            ix.prefix.push(ix.prefix.last().unwrap() + s.intervals);
+        }
+        ix
+    }
+
+    /// Soft links (positions in `soft`) that may hold a piece of `[s, e]`:
+    /// a superset of those where an interval overlaps the span.
+    fn links_for(&self, s: f64, e: f64) -> std::ops::Range<usize> {
+        let first = self.ends.partition_point(|&end| end + self.tol < s);
+        let last = self.starts.partition_point(|&st| st - self.tol <= e);
+        first..last.max(first)
+    }
+
+    /// Intervals `j` of soft link `k` that may overlap `[s, e]` (a superset,
+    /// widened by one interval and the rounding slack on each side).
+    fn intervals_for(&self, k: usize, s: f64, e: f64) -> std::ops::Range<usize> {
+        let (st, h, n) = (self.starts[k], self.widths[k], self.intervals[k]);
+        let lo = ((s - self.tol - st) / h).floor() - 1.0;
+        let hi = ((e + self.tol - st) / h).floor() + 2.0;
+        let clamp = |v: f64| if v <= 0.0 { 0 } else if v >= n as f64 { n } else { v as usize };
+        let (lo, hi) = (clamp(lo), clamp(hi));
+        lo..hi.max(lo)
+    }
+
+    /// An upper bound of the quadrature points of a path over `[s, e]` with
+    /// `n` points per interval, in O(log links).
+    fn count_points(&self, s: f64, e: f64, n: usize) -> usize {
+        let r = self.links_for(s, e);
+        let intervals = match r.len() {
+            0 => 0,
+            1 => self.intervals_for(r.start, s, e).len(),
+            _ => {
+                let (a, b) = (r.start, r.end - 1);
+                self.intervals_for(a, s, e).len()
+                    + self.intervals_for(b, s, e).len()
+                    + (self.prefix[b] - self.prefix[a + 1])
+            }
+        };
+        intervals.saturating_mul(n)
+    }
+}
+
+/// The distinct quadrature locations, with an ordered index for finding the
+/// first slot of a link within 1e-14 m of a point.
+#[derive(Default)]
+struct SlotTable {
+    slots: Vec<LengthSlot>,
+    index: BTreeMap<(usize, u64), usize>,
+}
+
+/// An order-preserving map of finite `f64` to `u64`.
+fn ordered_bits(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 {
+        !b
+    } else {
+        b | (1 << 63)
+    }
+}
+
+impl SlotTable {
+    /// The first-made slot of link `li` within 1e-14 m of `x`, made if there is none.
+    fn slot(&mut self, li: usize, x: f64, basis: BasisPoint) -> usize {
+        // Slots of a link lie more than 1e-14 m apart, so the window holds a few.
+        let lo = (li, ordered_bits(x - 2e-14));
+        let hi = (li, ordered_bits(x + 2e-14));
+        let found = self
+            .index
+            .range(lo..=hi)
+            .map(|(_, &i)| i)
+            .filter(|&i| (self.slots[i].x - x).abs() <= 1e-14)
+            .min();
+        match found {
+            Some(i) => i,
+            None => {
+                self.slots.push(LengthSlot { link: li, x, basis });
+                self.index.insert((li, ordered_bits(x)), self.slots.len() - 1);
+                self.slots.len() - 1
+            }
+        }
+    }
+}
+
 /// Quadrature of a length integral over backbone arc `[s, e]`: on every soft
 /// link it crosses, `n` Gauss points on each of that link's Magnus intervals
-/// within the span.
-fn length_path(links: &[Link], routing: Routing, s: f64, e: f64, n: usize, slots: &mut Vec<LengthSlot>) -> LengthPath {
+/// within the span. Only the intervals near the span are visited; the points
+/// are those of a scan over all intervals of all links.
+fn length_path(
+    links: &[Link],
+    index: &PathIndex,
+    routing: Routing,
+    s: f64,
+    e: f64,
+    n: usize,
+    slots: &mut SlotTable,
+) -> LengthPath {
     let (nodes, weights) = gauss_legendre_unit(n);
-    let mut points = Vec::new();
-    for (li, link) in links.iter().enumerate() {
+    let mut points = Vec::with_capacity(index.count_points(s, e, n));
+    for k in index.links_for(s, e) {
+        let li = index.soft[k];
+        let link = &links[li];
         let LinkKind::Soft(soft) = &link.kind else { continue };
         let h = link.length / soft.intervals as f64;
-        for j in 0..soft.intervals {
+        for j in index.intervals_for(k, s, e) {
             let a = (link.start + j as f64 * h).max(s);
             let b = (link.start + (j + 1) as f64 * h).min(e);
             if b - a <= 1e-15 {
@@ -892,18 +1271,182 @@ fn length_path(links: &[Link], routing: Routing, s: f64, e: f64, n: usize, slots
                 let (d, d_prime) = routing.offset(x);
                 let reference_norm = (Vector3::x() + d_prime).norm();
                 let basis = BasisPoint::at((x - link.start) / link.length);
-                let slot = match slots.iter().position(|s| s.link == li && (s.x - x).abs() <= 1e-14) {
-                    Some(i) => i,
-                    None => {
-                        slots.push(LengthSlot { link: li, x, basis });
-                        slots.len() - 1
-                    }
-                };
+                let slot = slots.slot(li, x, basis);
                 points.push(LengthPoint { link: li, slot, basis, weight: w * (b - a), d, d_prime, reference_norm });
             }
         }
     }
     LengthPath { points }
+}
+
+/// The error of an actuator whose span `[s, e]` holds no soft link.
+fn rigid_only(key: &str, s: f64, e: f64) -> Error {
+    Error::robot(
+        format!("{key}.end"),
+        format!("span [{s}, {e}] m lies on rigid links only: the actuator can neither stretch nor load the arm"),
+    )
+}
+
+/// Offsets the solver multiplies: `r` and `r^2` (load per unit tension and its
+/// geometric stiffness), and a helix's `d'` within [`SCALE_MAX`].
+fn check_routing(key: &str, routing: &Routing) -> Result<()> {
+    let (radius, rate) = match *routing {
+        Routing::Straight { radius, .. } => (radius, 0.0),
+        Routing::Helical { radius, turns_per_m, .. } => (radius, 2.0 * std::f64::consts::PI * turns_per_m),
+    };
+    let rk = format!("{key}.radius");
+    let inputs = format!("radius = {}", num(radius));
+    derived(&rk, "offset radius squared r^2 (geometric stiffness per unit tension)", radius * radius, 0.0, &inputs)?;
+    if rate != 0.0 {
+        let hk = format!("{key}.helix_turns_per_m");
+        let inputs = format!("radius = {}, helix_turns_per_m = {}", num(radius), num(rate / (2.0 * std::f64::consts::PI)));
+        derived(&hk, "helix rate 2 pi turns_per_m", rate, 0.0, &inputs)?;
+        let dp = radius * rate;
+        derived(&hk, "path slope |d'| = r 2 pi turns_per_m", dp, 0.0, &inputs)?;
+        derived(&hk, "squared path slope |d'|^2", dp * dp, 0.0, &inputs)?;
+    }
+    Ok(())
+}
+
+/// Every quadrature weight, offset and reference norm of a path finite.
+fn check_path(key: &str, path: &LengthPath) -> Result<()> {
+    for (i, p) in path.points.iter().enumerate() {
+        let ok = p.weight.is_finite()
+            && p.weight >= 0.0
+            && p.reference_norm.is_finite()
+            && p.d.iter().chain(p.d_prime.iter()).all(|v| v.is_finite());
+        if !ok {
+            return Err(Error::robot(
+                key,
+                format!(
+                    "derived quadrature point {i} is not finite: weight {}, offset [{}, {}, {}], |t*| {}",
+                    num(p.weight),
+                    num(p.d[0]),
+                    num(p.d[1]),
+                    num(p.d[2]),
+                    num(p.reference_norm)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The gravity load scale `m |g| L^2` (the Jacobian of a gravity load with
+/// respect to the curvature coordinates) of every mass and of the total
+/// within [`SCALE_MAX`].
+fn check_gravity_scale(sources: &[(String, f64)], gravity: &Vector3<f64>, length: f64) -> Result<()> {
+    let g = gravity.norm();
+    let mut total = 0.0;
+    for (key, m) in sources {
+        total += m;
+        let inputs = format!("mass {} kg, |gravity| {} m/s^2, backbone length {} m", num(*m), num(g), num(length));
+        derived(key, "mass", *m, 0.0, &inputs)?;
+        derived(key, "gravity load scale m |g| L^2", m * g * length * length, 0.0, &inputs)?;
+    }
+    let inputs = format!("total mass {} kg, |gravity| {} m/s^2, backbone length {} m", num(total), num(g), num(length));
+    derived("gravity", "total mass", total, 0.0, &inputs)?;
+    derived("gravity", "gravity load scale M |g| L^2 of the whole robot", total * g * length * length, 0.0, &inputs)?;
+    Ok(())
+}
+
+/// Bytes of the dense matrices of a model with `n` coordinates and of its solver workspace.
+fn dense_bytes(spec: &RobotSpec, n: usize) -> (u128, u128, u128, u128) {
+    let n = n as u128;
+    let n_length = spec.actuators.iter().filter(|a| a.control == "length").count() as u128;
+    let paths = (spec.actuators.len() + spec.sensors.len()) as u128;
+    let f = std::mem::size_of::<f64>() as u128;
+    let m = n + n_length;
+    let k = n * n * f;
+    let solver = 4 * m * m * f;
+    let gradients = n * paths * f;
+    (k, solver, gradients, k + solver + gradients)
+}
+
+/// Bytes per kinematic segment: the segment and its basis values, up to two
+/// mass points, the f64 and dual-number chain buffers and the load tangent.
+fn segment_bytes() -> u128 {
+    use crate::scalar::Dual;
+    use std::mem::size_of;
+    let chain = |se3: usize, v6: usize| 2 * se3 + 3 * v6;
+    (size_of::<Segment>()
+        + size_of::<[BasisPoint; 2]>()
+        + 2 * size_of::<MassPoint>()
+        + size_of::<(usize, usize)>()
+        + chain(size_of::<Se3<f64>>(), size_of::<Vector6<f64>>())
+        + chain(size_of::<Se3<Dual<{ crate::statics::CHUNK }>>>(), size_of::<Vector6<Dual<{ crate::statics::CHUNK }>>>())
+        + size_of::<Vector6<f64>>()) as u128
+}
+
+/// Bytes per length-quadrature point, counting one slot (strain cache and index) per point.
+fn point_bytes() -> u128 {
+    use std::mem::size_of;
+    (size_of::<LengthPoint>() + size_of::<LengthSlot>() + size_of::<Vector6<f64>>() + 48) as u128
+}
+
+/// Coordinates, segments and dense matrices within `limits`.
+fn check_dense_size(spec: &RobotSpec, n: usize, segments: usize, limits: &Limits) -> Result<()> {
+    let (k, solver, gradients, dense) = dense_bytes(spec, n);
+    let what = || {
+        format!(
+            "the model needs {n} generalised coordinates: K {}, solver Jacobian and workspace matrices {}, path gradients {}",
+            fmt_bytes(k),
+            fmt_bytes(solver),
+            fmt_bytes(gradients)
+        )
+    };
+    if n > limits.max_dof {
+        return Err(Error::robot("links", format!("{} (limit max_dof = {})", what(), limits.max_dof)));
+    }
+    if dense > limits.max_dense_bytes as u128 {
+        return Err(Error::robot(
+            "links",
+            format!("{}, dense total {} (limit max_dense_bytes = {})", what(), fmt_bytes(dense), limits.max_dense_bytes),
+        ));
+    }
+    if segments > limits.max_segments {
+        return Err(Error::robot(
+            "discretization.intervals",
+            format!(
+                "the chain needs {segments} kinematic segments (Magnus intervals plus rigid links), {} of buffers (limit max_segments = {})",
+                fmt_bytes(segments as u128 * segment_bytes()),
+                limits.max_segments
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Length quadrature and the total estimate within `limits`.
+fn check_total_size(spec: &RobotSpec, n: usize, segments: usize, points: usize, limits: &Limits) -> Result<()> {
+    let quad = points as u128 * point_bytes();
+    if points > limits.max_length_points {
+        return Err(Error::robot(
+            "discretization",
+            format!(
+                "the actuator and sensor paths need up to {points} length-quadrature points and slots ({}) (limit max_length_points = {})",
+                fmt_bytes(quad),
+                limits.max_length_points
+            ),
+        ));
+    }
+    let (_, _, _, dense) = dense_bytes(spec, n);
+    let seg = segments as u128 * segment_bytes();
+    let total = dense + seg + quad;
+    if total > limits.max_bytes as u128 {
+        return Err(Error::robot(
+            "discretization",
+            format!(
+                "the model and its workspace need about {}: dense matrices {} ({n} coordinates), {segments} segments {}, up to {points} quadrature points {} (limit max_bytes = {})",
+                fmt_bytes(total),
+                fmt_bytes(dense),
+                fmt_bytes(seg),
+                fmt_bytes(quad),
+                limits.max_bytes
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The line (1-based) where key path `key` (e.g. `links[2].section.outer_radius`)
