@@ -38,6 +38,8 @@ from typing import Any, Literal, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rdsr._core import RobotFileError
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised only on Python 3.9/3.10
@@ -663,6 +665,8 @@ class Calibration:
                 doc = tomllib.load(f)
         except tomllib.TOMLDecodeError as e:
             raise ValueError(f"{where}: not valid TOML: {e}") from None
+        except UnicodeDecodeError as e:
+            raise ValueError(f"{where}: not UTF-8 text: {e}") from None
         known = {"format", "version", "robot", "sensors"}
         unknown = sorted(set(doc) - known)
         if unknown:
@@ -904,8 +908,20 @@ class _RobotText:
         """From a path, or from a model matched to the bundled robot file of its name."""
         if isinstance(robot, (str, os.PathLike)):
             path = os.fspath(robot)
-            with open(path, encoding="utf-8") as f:
-                return cls.parse(f.read(), path)
+            with open(path, "rb") as f:
+                raw = f.read()
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as e:
+                line = raw[: e.start].count(b"\n") + 1
+                err = RobotFileError(
+                    f"robot file: <file>: {path}: not UTF-8 text: invalid byte "
+                    f"0x{raw[e.start]:02x} at byte offset {e.start} (line {line})"
+                )
+                err.key = "<file>"
+                err.line = line
+                raise err from None
+            return cls.parse(text, path)
         name = getattr(robot, "name", None)
         if isinstance(name, str) and hasattr(robot, "sensor_names"):
             bundled = resources.files("rdsr").joinpath("robots", f"{name}.toml")

@@ -15,7 +15,8 @@
               [--variant V] [--scale K] [--tip-force fx,fy,fz] [--robot FILE]
     rdsr reproduce [--output-dir DIR] [--no-figures]
 
-Exit status: 0 on success, 1 when a solve did not converge, 2 on bad input
+Exit status: 0 on success, 1 when a solve did not converge or gave a non-finite
+result (NaN/infinity is never printed, as JSON or text), 2 on bad input
 (arguments or robot file).
 """
 
@@ -186,6 +187,40 @@ def _calibrate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+class NonFiniteResult(RuntimeError):
+    """A result holds NaN or infinity: it is reported as an error, never printed."""
+
+
+def _non_finite(value: object, path: str) -> str | None:
+    """The key path of the first non-finite number in ``value`` (dicts, lists, floats)."""
+    if isinstance(value, float):
+        return None if math.isfinite(value) else f"{path} = {value}"
+    if isinstance(value, dict):
+        for k, v in value.items():
+            found = _non_finite(v, f"{path}.{k}" if path else str(k))
+            if found:
+                return found
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            found = _non_finite(v, f"{path}[{i}]")
+            if found:
+                return found
+    return None
+
+
+def _require_finite(result: dict[str, object], what: str) -> None:
+    """Raises :class:`NonFiniteResult` naming the first non-finite entry of ``result``."""
+    found = _non_finite(result, "")
+    if found:
+        raise NonFiniteResult(f"{what}: non-finite result {found}")
+
+
+def _dump_json(result: dict[str, object]) -> None:
+    """Strict JSON (no NaN/Infinity) on stdout."""
+    json.dump(result, sys.stdout, indent=2, allow_nan=False)
+    print()
+
+
 def _solution_dict(model: Model, sol: StaticSolution, wall_s: float) -> dict[str, object]:
     return {
         "robot": model.name,
@@ -216,9 +251,9 @@ def _simulate(args: argparse.Namespace) -> int:
     sol = model.solve(actuation, loads)
     wall_s = time.perf_counter() - t0
     result = _solution_dict(model, sol, wall_s)
+    _require_finite(result, "simulate")
     if args.json:
-        json.dump(result, sys.stdout, indent=2)
-        print()
+        _dump_json(result)
         return EXIT_OK
     tip = sol.tip_position * 1e3
     print(f"robot: {model.name} ({model.n_dof} DOF)")
@@ -324,8 +359,8 @@ def _sensitivity(args: argparse.Namespace) -> int:
                 for s in result
             ],
         }
-        json.dump(out, sys.stdout, indent=2)
-        print()
+        _require_finite(out, "sensitivity")
+        _dump_json(out)
         return EXIT_OK
     tip = sol.tip_position * 1e3
     print(f"robot: {model.name} ({model.n_dof} DOF), {label}")
@@ -537,7 +572,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except ConvergenceError as e:
+    except (ConvergenceError, NonFiniteResult) as e:
         print(f"rdsr: {e}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     except (RobotFileError, ValueError, OSError) as e:

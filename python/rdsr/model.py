@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from typing import Literal, NamedTuple, Union
@@ -30,6 +30,31 @@ from rdsr._core import ConvergenceError, Sensitivity, StaticSolution
 PAPER_ROBOT = "rdsr_2module.toml"
 
 ArcLength = Union[float, Literal["tip"]]
+
+#: Default size limits of a robot model (``gvs_core::Limits``, crates/gvs-core/src/limits.rs):
+#: ``max_dof`` (generalised coordinates), ``max_segments`` (Magnus intervals plus rigid
+#: links), ``max_length_points`` (length-quadrature points of all actuator and sensor
+#: paths), ``max_dense_bytes`` (K, the solver's four (n + n_L)^2 matrices and the path
+#: gradients, bytes), ``max_bytes`` (estimate of the whole model and a workspace, bytes).
+#: A file exceeding one is refused before anything large is allocated.
+DEFAULT_LIMITS: Mapping[str, int] = dict(_core.default_limits())
+
+
+def _limits(limits: Mapping[str, int] | None) -> dict[str, int] | None:
+    """``limits`` checked to be a mapping of known keys to ints >= 0 (None: defaults)."""
+    if limits is None:
+        return None
+    if not isinstance(limits, Mapping):
+        raise TypeError(f"limits: expected a mapping of str to int, got {type(limits).__name__}")
+    out: dict[str, int] = {}
+    for k, v in limits.items():
+        if k not in DEFAULT_LIMITS:
+            raise ValueError(f"limits: unknown key {k!r}; expected one of {sorted(DEFAULT_LIMITS)}")
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"limits[{k!r}]: expected an int >= 0, got {v!r}")
+        out[k] = v
+    return out
+
 
 #: Linearisations of the sensitivity ellipsoid (METHOD.md section 6): the
 #: paper's (M11, actuator forces fixed), actuators locked at their lengths, and
@@ -156,14 +181,30 @@ class Model:
         return cls(_core.Model.from_toml_str(text))
 
     @classmethod
-    def from_toml(cls, path: str | os.PathLike[str]) -> Model:
-        """Reads a robot file. Raises :class:`rdsr.RobotFileError` if it is invalid."""
-        return cls(_core.Model.from_toml(os.fspath(path)))
+    def from_toml(
+        cls, path: str | os.PathLike[str], *, limits: Mapping[str, int] | None = None
+    ) -> Model:
+        """Reads a robot file.
+
+        Args:
+            path: the TOML file (UTF-8).
+            limits: size limits overriding :data:`DEFAULT_LIMITS` (any subset of its
+                keys: ``max_dof``, ``max_segments``, ``max_length_points``,
+                ``max_dense_bytes``, ``max_bytes``; bytes in bytes).
+
+        Raises:
+            rdsr.RobotFileError: the file is invalid, not UTF-8 (the message names
+                the file), or its model would exceed ``limits`` (the message states
+                the sizes it would need).
+            OSError: the file cannot be read.
+        """
+        return cls(_core.Model.from_toml(os.fspath(path), _limits(limits)))
 
     @classmethod
-    def from_toml_str(cls, text: str) -> Model:
-        """Parses a robot file given as text. Raises :class:`rdsr.RobotFileError`."""
-        return cls(_core.Model.from_toml_str(text))
+    def from_toml_str(cls, text: str, *, limits: Mapping[str, int] | None = None) -> Model:
+        """Parses a robot file given as text; ``limits`` as in :meth:`from_toml`.
+        Raises :class:`rdsr.RobotFileError`."""
+        return cls(_core.Model.from_toml_str(text, _limits(limits)))
 
     # --------------------------------------------------------- properties ----
 

@@ -32,6 +32,7 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayL
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 mod estimation;
 mod sensitivity;
@@ -188,6 +189,31 @@ fn index(name: &str, i: i64, n: usize) -> PyResult<usize> {
 
 // ------------------------------------------------------------------- Model ----
 
+/// `gvs_core::Limits` from a dict of field name to int (missing fields keep their defaults).
+fn model_limits(d: Option<&Bound<'_, PyDict>>) -> PyResult<gvs_core::Limits> {
+    let mut limits = gvs_core::Limits::default();
+    for (k, v) in d.into_iter().flat_map(|d| d.iter()) {
+        let name: String = k.extract().map_err(|_| PyValueError::new_err(format!("limits: keys must be str, got {k}")))?;
+        let value: usize = v
+            .extract()
+            .map_err(|_| PyValueError::new_err(format!("limits[{name:?}]: expected an int >= 0, got {v}")))?;
+        if !limits.set(&name, value) {
+            return Err(PyValueError::new_err(format!(
+                "limits: unknown key {name:?}; expected one of {:?}",
+                gvs_core::Limits::FIELD_NAMES
+            )));
+        }
+    }
+    Ok(limits)
+}
+
+/// The default size limits of a model (`gvs_core::Limits`): dict of field name to int.
+#[pyfunction]
+fn default_limits() -> Vec<(&'static str, usize)> {
+    let d = gvs_core::Limits::default();
+    gvs_core::Limits::FIELD_NAMES.iter().map(|n| (*n, d.get(n).unwrap_or(0))).collect()
+}
+
 /// A robot model built from a robot file (TOML; schema in
 /// crates/gvs-core/src/robot_file.rs). Immutable; safe to share between threads.
 #[pyclass(module = "rdsr._core", name = "Model", frozen)]
@@ -206,18 +232,26 @@ impl PyModel {
 
 #[pymethods]
 impl PyModel {
-    /// Parses and validates a robot file given as TOML text.
+    /// Parses and validates a robot file given as TOML text. `limits`: size
+    /// limits overriding `default_limits()` (dict of field name to int).
     #[staticmethod]
-    fn from_toml_str(py: Python<'_>, text: &str) -> PyResult<Self> {
-        guard(|| gvs_core::Model::from_toml_str(text).map(Self::wrap).map_err(|e| map_error(py, e)))
+    #[pyo3(signature = (text, limits = None))]
+    fn from_toml_str(py: Python<'_>, text: &str, limits: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let limits = model_limits(limits)?;
+        guard(|| gvs_core::Model::from_toml_str_with_limits(text, &limits).map(Self::wrap).map_err(|e| map_error(py, e)))
     }
 
-    /// Reads, parses and validates a robot file (TOML) at `path`.
+    /// Reads, parses and validates a robot file (TOML) at `path`; text that is
+    /// not UTF-8 is a `RobotFileError` naming the file. `limits` as in `from_toml_str`.
     #[staticmethod]
-    fn from_toml(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+    #[pyo3(signature = (path, limits = None))]
+    fn from_toml(py: Python<'_>, path: PathBuf, limits: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let limits = model_limits(limits)?;
         guard(|| {
-            let text = std::fs::read_to_string(&path)?;
-            gvs_core::Model::from_toml_str(&text).map(Self::wrap).map_err(|e| map_error(py, e))
+            let bytes = std::fs::read(&path)?;
+            gvs_core::Model::from_toml_bytes_with_limits(&bytes, &path.display().to_string(), &limits)
+                .map(Self::wrap)
+                .map_err(|e| map_error(py, e))
         })
     }
 
@@ -754,6 +788,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyModel>()?;
     m.add_class::<PyStaticSolution>()?;
     m.add("RobotFileError", py.get_type::<RobotFileError>())?;
+    m.add_function(wrap_pyfunction!(default_limits, m)?)?;
     m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
     estimation::register(m)?;
     sensitivity::register(m)?;
