@@ -44,6 +44,20 @@ pub enum Error {
     /// The solver did not converge.
     #[error("solver did not converge: {} after {} iterations (residual {:.3e}, {:.3} s)", .0.reason, .0.iterations, .0.residual_norm, .0.elapsed_s)]
     NotConverged(Box<ConvergenceFailure>),
+    /// An estimate did not reach a verified minimum (iteration limit, wall-time
+    /// limit `max_time_s`, or no feasible step under the bounds); carries the last
+    /// iterate as an estimate with status
+    /// [`EstimateStatus::NotConverged`](crate::estimation::EstimateStatus::NotConverged).
+    #[error(
+        "estimator did not converge: {reason} after {} iterations (cost {:.3e}, {:.3} s)",
+        .estimate.iterations, .estimate.cost, .estimate.elapsed_s
+    )]
+    EstimateNotConverged {
+        /// Why the estimator stopped.
+        reason: String,
+        /// The last iterate (forces, shape, cost, diagnostics).
+        estimate: Box<crate::estimation::Estimate>,
+    },
 }
 
 impl Error {

@@ -17,6 +17,20 @@
 //! fall back to it), the "force orthogonal to the backbone" model of earlier
 //! work (each force in the plane spanned by the point's local y and z axes),
 //! and a sensor mask (a broken sensor is left out, not faked).
+//!
+//! Trust: every estimate carries an [`EstimateStatus`]. `converged` means a
+//! verified minimum: before an estimate is reported converged, first-order
+//! optimality is checked on the exact reduced Jacobian at the final point
+//! (never a stale one, see [`EstimatorSettings::gradient_tolerance`]). The fit
+//! is tested against its chi-square distribution ([`Estimate::p_value`]); an
+//! implausible fit is [`EstimateStatus::Misfit`] and names the worst sensors.
+//! Force directions that the used sensors cannot observe are found before
+//! iterating ([`EstimatorSettings::observability_threshold`]): without a prior
+//! they are an [`Error::InvalidArgument`] naming them, with a prior they fall
+//! back to it and the estimate is [`EstimateStatus::Unobservable`]. Every call
+//! is bounded in wall time ([`EstimatorSettings::max_time_s`]); an estimate
+//! that does not reach a verified minimum is [`Error::EstimateNotConverged`]
+//! carrying the last iterate.
 
 use crate::error::{Error, Result};
 use crate::kinematics::{forward, frame_at, jacobian_at, ChainBuffer, PointLoad};
@@ -25,7 +39,8 @@ use crate::model::{ChainPoint, Control, Model};
 use crate::solver::{evaluate_system, solve_statics, SolveOptions, SolveReport, StaticsInput};
 use crate::statics::sensor_jacobian;
 use crate::workspace::Workspace;
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
+use std::time::Instant;
 
 /// How the unknown forces are modelled.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -77,6 +92,32 @@ pub struct EstimatorSettings {
     /// Convergence: parameter step below this times `1 + |p|` (default 1e-8), or a
     /// relative cost decrease below 1e-12.
     pub step_tolerance: f64,
+    /// Wall-time bound of one whole estimate (all iterations and restarts), s
+    /// (default 0.5). Each inner forward solve gets the remaining time as its cap
+    /// (or `forward.max_time_s` if that is smaller). Over it:
+    /// [`Error::EstimateNotConverged`] with the last iterate.
+    pub max_time_s: f64,
+    /// First-order optimality, checked on the exact reduced Jacobian `G` at the
+    /// final point before an estimate is reported converged: the Gauss-Newton
+    /// step `d` from there (under the bounds, if any) must satisfy
+    /// `|G d| <= gradient_tolerance` (default 1e-3). `|G d|` is the distance to
+    /// the minimum of the local model in posterior standard deviations (for no
+    /// bounds, `sqrt(g^T (G^T G)^-1 g)` with the gradient `g = G^T W r`), and
+    /// `|G d|^2 / 2` the cost decrease still to be had. A point where no step
+    /// lowers the cost from the exact `G` is stationary to working precision and
+    /// also counts as converged (the noise floor of the forward solves).
+    pub gradient_tolerance: f64,
+    /// An estimate whose chi-square p-value ([`Estimate::p_value`]) is below this is
+    /// [`EstimateStatus::Misfit`] (default 1e-6: at 15 degrees of freedom,
+    /// `chi2 > 55`). Must lie in `[0, 1)`; 0 switches the test off.
+    pub misfit_p_value: f64,
+    /// A force direction is unobservable when the measurements' information along
+    /// it (an eigenvalue of the data normal matrix of the forces, with any
+    /// actuator length errors eliminated) is at most this times the largest
+    /// eigenvalue (default 1e-8: its standard deviation 1e4 times the best
+    /// observed direction's, or more). Checked at the start of every estimate
+    /// (without a prior: an error) and at its end (with a prior: the status).
+    pub observability_threshold: f64,
     /// Settings of the inner forward solves.
     pub forward: SolveOptions,
 }
@@ -94,7 +135,74 @@ impl Default for EstimatorSettings {
             actuator_force_limits: None,
             max_iterations: 40,
             step_tolerance: 1e-8,
+            max_time_s: 0.5,
+            gradient_tolerance: 1e-3,
+            misfit_p_value: 1e-6,
+            observability_threshold: 1e-8,
             forward: SolveOptions::default(),
+        }
+    }
+}
+
+/// How far an estimate can be trusted. When several apply, the first in this
+/// order is reported: `NotConverged`, `Misfit`, `Unobservable`, `BoundActive`, `Ok`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum EstimateStatus {
+    /// A verified minimum whose fit is plausible at the stated sigmas, every force
+    /// direction observed, no bound active.
+    Ok,
+    /// The fit is implausible at the stated sigmas: chi-square p-value below
+    /// [`EstimatorSettings::misfit_p_value`], or a cost that is not finite (then
+    /// `converged` is false). See [`Estimate::worst_sensors`].
+    Misfit,
+    /// With a force prior: some force directions are not observed by the sensors
+    /// and fall back to the prior ([`Estimate::unobservable_directions`]).
+    Unobservable,
+    /// A bound (`max_force` or `actuator_force_limits`) is active at the estimate:
+    /// the data would put the estimate beyond it.
+    BoundActive,
+    /// No verified minimum (iteration or time limit); only inside
+    /// [`Error::EstimateNotConverged`].
+    NotConverged,
+}
+
+impl EstimateStatus {
+    /// `"ok"`, `"misfit"`, `"unobservable"`, `"bound_active"` or `"not_converged"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Ok => "ok",
+            Self::Misfit => "misfit",
+            Self::Unobservable => "unobservable",
+            Self::BoundActive => "bound_active",
+            Self::NotConverged => "not_converged",
+        }
+    }
+
+    /// Whether an estimate with this status may warm-start the next sample.
+    pub fn feeds_warm_start(self) -> bool {
+        matches!(self, Self::Ok | Self::Unobservable | Self::BoundActive)
+    }
+}
+
+/// Where the iteration of the returned estimate started.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum StartPoint {
+    /// The given start estimate (a [`Tracker`]: its last good estimate).
+    Warm,
+    /// The zero-force solution of the measured actuator lengths.
+    ZeroForce,
+    /// The last good estimate this estimator returned (a restart when the first
+    /// start ended in an implausible fit).
+    Previous,
+}
+
+impl StartPoint {
+    /// `"warm"`, `"zero_force"` or `"previous"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Warm => "warm",
+            Self::ZeroForce => "zero_force",
+            Self::Previous => "previous",
         }
     }
 }
@@ -102,6 +210,8 @@ impl Default for EstimatorSettings {
 /// The result of one estimation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Estimate {
+    /// How far the estimate can be trusted (see [`EstimateStatus`]).
+    pub status: EstimateStatus,
     /// Forces at the force points, N, global frame (k x 3).
     pub forces: Vec<Vector3<f64>>,
     /// The same forces in the local (body) frame of each point.
@@ -124,7 +234,34 @@ pub struct Estimate {
     pub sensor_residuals: Vec<f64>,
     /// Final cost `1/2 |W r|^2` (dimensionless).
     pub cost: f64,
-    /// Whether the outer iteration met its tolerance.
+    /// Fit statistic `chi2 = 2 cost = |W r|^2` over all weighted rows (used sensors,
+    /// actuator length rows when `actuator_sigma` is set, prior rows when
+    /// `force_prior_sigma` is set).
+    pub chi2: f64,
+    /// Degrees of freedom of `chi2`: weighted rows minus estimated parameters. The
+    /// prior rows count as measurements (3 per force point) and each actuator length
+    /// row is matched by its estimated length error, so this is
+    /// `used sensors + 3 k (with a prior) - force parameters`.
+    pub degrees_of_freedom: usize,
+    /// `P(X >= chi2)` for `X` chi-square with `degrees_of_freedom`; NaN when there are
+    /// no degrees of freedom (no test possible), 0 for a cost that is not finite.
+    pub p_value: f64,
+    /// Sensor residuals over `sensor_sigma` (NaN for masked sensors).
+    pub normalized_residuals: Vec<f64>,
+    /// Up to three used sensors with the largest `|normalized_residuals|`, largest first.
+    pub worst_sensors: Vec<usize>,
+    /// With a prior: force directions the sensors do not observe, each as one unit
+    /// vector over all force points (k global 3-vectors); empty when all are observed.
+    pub unobservable_directions: Vec<Vec<Vector3<f64>>>,
+    /// The optimality measure `|G d|` at the final point (see
+    /// [`EstimatorSettings::gradient_tolerance`]).
+    pub optimality: f64,
+    /// Where the returned iteration started.
+    pub start: StartPoint,
+    /// Wall time of the whole call, s.
+    pub elapsed_s: f64,
+    /// Whether the outer iteration stopped at a verified minimum (first-order
+    /// optimality on the exact reduced Jacobian) with a finite cost.
     pub converged: bool,
     /// Outer iterations.
     pub iterations: usize,
@@ -132,8 +269,8 @@ pub struct Estimate {
     pub forward_report: SolveReport,
     /// Reduced parameters (forces, length errors) for warm starts.
     pub parameters: Vec<f64>,
-    /// Whether the covariance comes from the reduced Jacobian of this sample
-    /// (always for [`Estimator::estimate`]; a [`Tracker`] may reuse the previous one).
+    /// Whether the covariance comes from the exact reduced Jacobian at the final
+    /// point (always true for a converged estimate).
     pub jacobian_fresh: bool,
 }
 
@@ -152,6 +289,22 @@ pub struct Estimator {
     /// a warm start from that estimate reuses it for its first step.
     last_g: Option<(Vec<f64>, DMatrix<f64>, DMatrix<f64>)>,
     /// `du/dp` (n_actuators x n_params) at the point of the last reduced Jacobian.
+    du: DMatrix<f64>,
+    /// Start and wall-time bound of the call in progress.
+    clock: Option<(Instant, f64)>,
+    /// The last estimate this estimator returned whose status feeds a warm start
+    /// (a restart point when a fit is implausible).
+    previous: Option<Estimate>,
+}
+
+/// One run of the outer iteration from one start, before its status is set.
+struct Run {
+    est: Estimate,
+    /// Why it stopped without a verified minimum.
+    stop: Option<String>,
+    g: DMatrix<f64>,
+    p: Vec<f64>,
+    /// `du/dp` belonging to `g`.
     du: DMatrix<f64>,
 }
 
@@ -206,6 +359,27 @@ impl Estimator {
                 ));
             }
         }
+        if !(settings.max_time_s.is_finite() && settings.max_time_s > 0.0) {
+            return Err(Error::arg("max_time_s", format!("must be a positive number of s, got {}", settings.max_time_s)));
+        }
+        if !(settings.gradient_tolerance.is_finite() && settings.gradient_tolerance > 0.0) {
+            return Err(Error::arg(
+                "gradient_tolerance",
+                format!("must be a positive number, got {}", settings.gradient_tolerance),
+            ));
+        }
+        if !(0.0..1.0).contains(&settings.misfit_p_value) {
+            return Err(Error::arg("misfit_p_value", format!("must lie in [0, 1), got {}", settings.misfit_p_value)));
+        }
+        if !(0.0..1.0).contains(&settings.observability_threshold) {
+            return Err(Error::arg(
+                "observability_threshold",
+                format!("must lie in [0, 1), got {}", settings.observability_threshold),
+            ));
+        }
+        if settings.max_iterations == 0 {
+            return Err(Error::arg("max_iterations", "must be >= 1, got 0"));
+        }
         let mask = match &settings.sensor_mask {
             None => vec![true; model.sensors.len()],
             Some(m) if m.len() == model.sensors.len() => m.clone(),
@@ -223,7 +397,19 @@ impl Estimator {
         let ws = Workspace::new(&em);
         let chain = ChainBuffer::new(&em);
         let bases = vec![[Vector3::y(), Vector3::z()]; points.len()];
-        Ok(Self { model: em, settings, points, mask, ws, chain, bases, last_g: None, du: DMatrix::zeros(0, 0) })
+        Ok(Self {
+            model: em,
+            settings,
+            points,
+            mask,
+            ws,
+            chain,
+            bases,
+            last_g: None,
+            du: DMatrix::zeros(0, 0),
+            clock: None,
+            previous: None,
+        })
     }
 
     /// The settings in use.
@@ -299,7 +485,28 @@ impl Estimator {
             }
         }
         let input = StaticsInput { actuation: act, loads, gravity: self.model.gravity };
-        solve_statics(&self.model, &mut self.ws, &input, warm, &self.settings.forward)
+        let mut opts = self.settings.forward;
+        let remaining = self.remaining_s();
+        if remaining <= 0.0 {
+            return Err(Error::NotConverged(Box::new(crate::error::ConvergenceFailure {
+                reason: "estimator time limit reached".into(),
+                iterations: 0,
+                residual_norm: f64::NAN,
+                q: self.ws.q().to_vec(),
+                u: self.ws.u().to_vec(),
+                elapsed_s: self.clock.map_or(0.0, |(t0, _)| t0.elapsed().as_secs_f64()),
+            })));
+        }
+        opts.max_time_s = opts.max_time_s.min(remaining);
+        solve_statics(&self.model, &mut self.ws, &input, warm, &opts)
+    }
+
+    /// Wall time left of the call in progress, s (infinite outside a call).
+    fn remaining_s(&self) -> f64 {
+        match self.clock {
+            Some((t0, limit)) => limit - t0.elapsed().as_secs_f64(),
+            None => f64::INFINITY,
+        }
     }
 
     /// Weighted residuals and cost at the current forward state.
@@ -486,7 +693,18 @@ impl Estimator {
     /// Estimates shape and forces from measured length changes (m): one per
     /// actuator and one per sensor (masked sensors may hold NaN). Starts from
     /// the zero-force solution of the measured actuator lengths, or from
-    /// `start` (a previous estimate of this estimator) when given.
+    /// `start` (a previous estimate of this estimator) when given; when that run
+    /// ends in an implausible fit or without a verified minimum, restarts from the
+    /// zero-force solution and from the last good estimate and keeps the best
+    /// ([`Estimate::start`]).
+    ///
+    /// Returns an estimate with its [`Estimate::status`] (ok, misfit, unobservable,
+    /// bound active). Errors: [`Error::InvalidArgument`] for bad measurements or,
+    /// naming them, force directions the used sensors cannot observe (argument
+    /// `sensor_mask` when sensors are masked, else `force_points`; never with a
+    /// force prior); [`Error::NotConverged`] when the first forward solve fails;
+    /// [`Error::EstimateNotConverged`] (with the last iterate) at the iteration or
+    /// wall-time limit.
     pub fn estimate(
         &mut self,
         actuator_lengths: &[f64],
@@ -498,7 +716,8 @@ impl Estimator {
 
     /// `allow_stale`: a warm start may keep the previous sample's reduced Jacobian
     /// for its steps (a chord Gauss-Newton) while each step cuts the cost at least
-    /// tenfold; the covariance then comes from that Jacobian and the estimate says so.
+    /// tenfold. Convergence is only ever claimed after first-order optimality holds
+    /// on the exact reduced Jacobian at the final point.
     fn estimate_inner(
         &mut self,
         actuator_lengths: &[f64],
@@ -506,18 +725,106 @@ impl Estimator {
         start: Option<&Estimate>,
         allow_stale: bool,
     ) -> Result<Estimate> {
+        let t0 = Instant::now();
         self.check_measurements(actuator_lengths, sensor_lengths)?;
+        if let Some(s) = start {
+            if s.parameters.len() != self.n_params() || s.q.len() != self.model.n_dof {
+                return Err(Error::arg("start", "estimate from another estimator or model"));
+            }
+        }
+        self.clock = Some((t0, self.settings.max_time_s));
+        let result = self.estimate_restarts(actuator_lengths, sensor_lengths, start, allow_stale);
+        self.clock = None;
+        let Run { mut est, stop, g, p, du } = result?;
+        est.elapsed_s = t0.elapsed().as_secs_f64();
+        self.last_g = Some((p, g, du));
+        match stop {
+            Some(reason) => {
+                est.status = EstimateStatus::NotConverged;
+                Err(Error::EstimateNotConverged { reason, estimate: Box::new(est) })
+            }
+            None => {
+                if est.status.feeds_warm_start() {
+                    self.previous = Some(est.clone());
+                }
+                Ok(est)
+            }
+        }
+    }
+
+    /// Runs from the first start; when that ends without a verified minimum or in an
+    /// implausible fit, restarts from the zero-force solution and from the previous
+    /// good estimate (within the time bound) and keeps the best run.
+    fn estimate_restarts(
+        &mut self,
+        ya: &[f64],
+        ys: &[f64],
+        start: Option<&Estimate>,
+        allow_stale: bool,
+    ) -> Result<Run> {
+        let first = if start.is_some() { StartPoint::Warm } else { StartPoint::ZeroForce };
+        let mut best = self.run(ya, ys, start, first, allow_stale)?;
+        if !self.needs_restart(&best) {
+            return Ok(best);
+        }
+        let mut candidates: Vec<(Option<Estimate>, StartPoint)> = Vec::new();
+        if start.is_some() {
+            candidates.push((None, StartPoint::ZeroForce));
+        }
+        if let Some(prev) = &self.previous {
+            if start.is_none_or(|s| s.parameters != prev.parameters) {
+                candidates.push((Some(prev.clone()), StartPoint::Previous));
+            }
+        }
+        for (s, kind) in candidates {
+            if self.remaining_s() <= 0.0 {
+                break;
+            }
+            // A restart that fails (its forward solve, the time bound) leaves the best run.
+            if let Ok(r) = self.run(ya, ys, s.as_ref(), kind, false) {
+                let better = match (r.stop.is_none(), best.stop.is_none()) {
+                    (true, false) => true,
+                    (false, true) => false,
+                    _ => r.est.cost < best.est.cost,
+                };
+                if better {
+                    best = r;
+                }
+            }
+            if !self.needs_restart(&best) {
+                break;
+            }
+        }
+        Ok(best)
+    }
+
+    /// A run ended without a verified minimum (not for lack of time), or its fit is
+    /// implausible at a finite cost.
+    fn needs_restart(&self, r: &Run) -> bool {
+        r.est.cost.is_finite()
+            && self.remaining_s() > 0.0
+            && (r.stop.is_some() || r.est.status == EstimateStatus::Misfit)
+    }
+
+    /// One run of the outer iteration from one start.
+    fn run(
+        &mut self,
+        actuator_lengths: &[f64],
+        sensor_lengths: &[f64],
+        start: Option<&Estimate>,
+        kind: StartPoint,
+        allow_stale: bool,
+    ) -> Result<Run> {
         let np = self.n_params();
         let mut p = vec![0.0; np];
         let mut loads = Vec::with_capacity(self.points.len());
         let mut act = Vec::with_capacity(self.model.actuators.len());
         let warm = match start {
-            Some(s) if s.parameters.len() == np && s.q.len() == self.model.n_dof => {
+            Some(s) => {
                 p.copy_from_slice(&s.parameters);
                 self.ws.set_state(&self.model, &s.q, &s.u);
                 true
             }
-            Some(_) => return Err(Error::arg("start", "estimate from another estimator or model")),
             None => false,
         };
         let mut report = self.forward_solve(&p, actuator_lengths, warm, &mut loads, &mut act)?;
@@ -534,7 +841,6 @@ impl Estimator {
         let mut r = Vec::new();
         let mut cost = self.residuals(&p, sensor_lengths, &mut r);
         let mut mu = 1e-9;
-        let mut converged = false;
         let mut iterations = 0;
         let reuse = match (&self.last_g, start) {
             (Some((pl, g, du)), Some(s)) if warm && *pl == s.parameters && g.ncols() == np => {
@@ -542,7 +848,10 @@ impl Estimator {
             }
             _ => None,
         };
+        // `fresh`: a reduced Jacobian of this sample was computed; `exact`: `g` is the
+        // reduced Jacobian at the current `p` (not a previous sample's, not an earlier point's).
         let mut fresh = reuse.is_none();
+        let mut exact = fresh;
         let mut g = match reuse {
             Some((g, du)) => {
                 self.du = du;
@@ -550,17 +859,49 @@ impl Estimator {
             }
             None => self.reduced_jacobian(&loads, &act)?,
         };
+        // Observability before iterating: without a prior an unobserved direction is an error.
+        if self.settings.force_prior_sigma.is_none() {
+            let dirs = self.unobservable_directions(&g);
+            if !dirs.is_empty() {
+                return Err(self.unobservable_error(&dirs));
+            }
+        }
+        let mut stop: Option<String> = None;
+        let mut converged = false;
+        let mut optimality = f64::NAN;
+        let mut stale_ok = allow_stale;
         let mut z_backup = vec![0.0; self.ws.z.len()];
-        while iterations < self.settings.max_iterations {
+        let time_limit = |s: &Self| format!("time limit max_time_s = {} s reached", s.settings.max_time_s);
+        // A cost that is not finite (a reading like 1e300 m) cannot be minimised: no
+        // iteration, status misfit, never converged.
+        while cost.is_finite() {
+            if self.remaining_s() <= 0.0 {
+                stop = Some(time_limit(self));
+                break;
+            }
+            if iterations >= self.settings.max_iterations {
+                stop = Some(format!(
+                    "no verified minimum within max_iterations = {} outer iterations",
+                    self.settings.max_iterations
+                ));
+                break;
+            }
             iterations += 1;
+            let exact_at_start = exact;
             let cost_before = cost;
             let gt = g.transpose();
             let jtj = &gt * &g;
             let grad = &gt * DVector::from_column_slice(&r);
             let scale = (0..np).map(|i| jtj[(i, i)]).fold(0.0, f64::max).max(1e-300);
             let mut accepted = false;
-            let mut qp_failures = 0;
+            let mut claimed = false;
+            let (mut trials, mut qp_failures, mut forward_failures) = (0, 0, 0);
             for _ in 0..30 {
+                // On a stale Jacobian two failed trials are enough: verify on a fresh one.
+                if self.remaining_s() <= 0.0 || (!exact_at_start && trials >= 2) {
+                    break;
+                }
+                trials += 1;
                 let mut a = jtj.clone();
                 for i in 0..np {
                     a[(i, i)] += mu * (jtj[(i, i)] + 1e-12 * scale);
@@ -589,10 +930,12 @@ impl Estimator {
                     Ok(rep) => {
                         let mut rt = Vec::new();
                         let ct = self.residuals(&p_trial, sensor_lengths, &mut rt);
-                        if ct.is_finite() && ct <= cost {
+                        // Strictly lower: a step below the forward solves' resolution
+                        // leaves the cost unchanged and must not count as progress.
+                        if ct.is_finite() && ct < cost {
                             let pn = p.iter().map(|v| v * v).sum::<f64>().sqrt();
                             let step = dp.norm();
-                            converged =
+                            claimed =
                                 step <= self.settings.step_tolerance * (1.0 + pn) || (cost - ct) <= 1e-12 * cost;
                             p = p_trial;
                             r = rt;
@@ -603,7 +946,10 @@ impl Estimator {
                             false
                         }
                     }
-                    Err(_) => false,
+                    Err(_) => {
+                        forward_failures += 1;
+                        false
+                    }
                 };
                 if ok {
                     mu = (mu * 0.2).max(1e-12);
@@ -613,15 +959,33 @@ impl Estimator {
                 self.ws.z.copy_from_slice(&z_backup);
                 mu *= 10.0;
             }
-            if !accepted {
-                // No step lowers the cost: a stationary point to working precision, unless
-                // every bounded subproblem failed (infeasible bounds), which is not convergence.
+            if accepted {
+                exact = false;
+            } else {
+                // Back to the state at `p` (the workspace and the load vectors).
                 self.ws.z.copy_from_slice(&z_backup);
-                let _ = self.forward_solve(&p, actuator_lengths, true, &mut loads, &mut act)?;
-                converged = !(self.constrained() && qp_failures >= 30);
-                if !converged {
+                if self.remaining_s() <= 0.0 {
+                    stop = Some(time_limit(self));
                     break;
                 }
+                if exact_at_start && trials > 0 && self.constrained() && qp_failures == trials {
+                    stop = Some("no feasible step under the bounds (every subproblem failed)".into());
+                    break;
+                }
+                if exact_at_start && trials > 0 && forward_failures == trials {
+                    stop = Some("no trial step's forward solve converged".into());
+                    break;
+                }
+                match self.forward_solve(&p, actuator_lengths, true, &mut loads, &mut act) {
+                    Ok(rep) => report = rep,
+                    Err(e) => {
+                        stop = Some(format!("forward solve at the current iterate failed: {e}"));
+                        break;
+                    }
+                }
+                // No step lowers the cost: a stationary point to working precision if
+                // `g` is exact here, to be verified otherwise.
+                claimed = true;
             }
             if self.settings.force_model == ForceModel::Orthogonal {
                 // Keep each force in the plane normal to the current tangent.
@@ -633,22 +997,166 @@ impl Estimator {
                 }
                 report = self.forward_solve(&p, actuator_lengths, true, &mut loads, &mut act)?;
                 cost = self.residuals(&p, sensor_lengths, &mut r);
+                exact = false;
             }
-            if converged {
-                // The last step was below tolerance: G of the point before it is G here
-                // to first order in that step, so it serves for the covariance.
-                break;
+            if claimed {
+                // Verify on the exact reduced Jacobian at this point.
+                if !exact {
+                    g = self.reduced_jacobian(&loads, &act)?;
+                    exact = true;
+                    fresh = true;
+                }
+                optimality = self.optimality(&g, &r, &p);
+                if optimality <= self.settings.gradient_tolerance || (!accepted && exact_at_start) {
+                    converged = true;
+                    break;
+                }
+                // A false stop (e.g. chord steps on a stale Jacobian): go on with exact
+                // ones, undamped again (the failed trials have driven the damping up).
+                stale_ok = false;
+                mu = 1e-9;
+                continue;
             }
-            if allow_stale && !fresh && accepted && cost <= 0.1 * cost_before {
+            if stale_ok && !fresh && cost <= 0.1 * cost_before {
                 continue;
             }
             g = self.reduced_jacobian(&loads, &act)?;
             fresh = true;
+            exact = true;
+        }
+        if converged && self.settings.force_prior_sigma.is_none() {
+            let dirs = self.unobservable_directions(&g);
+            if !dirs.is_empty() {
+                return Err(self.unobservable_error(&dirs));
+            }
         }
         let mut est = self.pack(&p, &g, sensor_lengths, cost, converged, iterations, report)?;
-        est.jacobian_fresh = fresh;
-        self.last_g = Some((p, g, self.du.clone()));
-        Ok(est)
+        est.jacobian_fresh = exact;
+        est.optimality = optimality;
+        est.start = kind;
+        est.status = self.classify(&est);
+        Ok(Run { est, stop, g, p, du: self.du.clone() })
+    }
+
+    /// The optimality measure `|G d|` of [`EstimatorSettings::gradient_tolerance`]
+    /// (infinite when the Gauss-Newton step cannot be formed).
+    fn optimality(&self, g: &DMatrix<f64>, r: &[f64], p: &[f64]) -> f64 {
+        let np = p.len();
+        let gt = g.transpose();
+        let mut a = &gt * g;
+        let grad = &gt * DVector::from_column_slice(r);
+        let scale = (0..np).map(|i| a[(i, i)]).fold(0.0, f64::max).max(1e-300);
+        for i in 0..np {
+            a[(i, i)] += 1e-12 * scale;
+        }
+        let d = if self.constrained() {
+            self.constrained_step(&a, &grad, p, self.ws.u())
+        } else {
+            a.cholesky().map(|c| c.solve(&(-&grad)))
+        };
+        match d {
+            Some(d) => (g * d).norm(),
+            None => f64::INFINITY,
+        }
+    }
+
+    /// Force directions (unit, over all points, global) whose data information is at
+    /// most `observability_threshold` times the largest (see its doc).
+    fn unobservable_directions(&self, g: &DMatrix<f64>) -> Vec<Vec<Vector3<f64>>> {
+        let k = self.points.len();
+        let nf = self.n_force_params();
+        let np = g.ncols();
+        let n_prior = if self.settings.force_prior_sigma.is_some() { 3 * k } else { 0 };
+        let g_data = g.rows(0, g.nrows() - n_prior);
+        let info = g_data.transpose() * g_data;
+        let mut iff: DMatrix<f64> = info.view((0, 0), (nf, nf)).into_owned();
+        if np > nf {
+            // Eliminate the actuator length errors (their rows make that block definite).
+            let idd = info.view((nf, nf), (np - nf, np - nf)).into_owned();
+            let idf = info.view((nf, 0), (np - nf, nf)).into_owned();
+            if let Some(c) = idd.cholesky() {
+                iff -= idf.transpose() * c.solve(&idf);
+            }
+        }
+        if iff.iter().any(|v| !v.is_finite()) {
+            return Vec::new();
+        }
+        let eig = SymmetricEigen::new(iff);
+        let lmax = eig.eigenvalues.iter().fold(0.0f64, |a, &b| a.max(b));
+        let d = self.settings.force_model.dims();
+        let mut dirs = Vec::new();
+        for (i, &l) in eig.eigenvalues.iter().enumerate() {
+            if lmax > 0.0 && l > self.settings.observability_threshold * lmax {
+                continue;
+            }
+            let v = eig.eigenvectors.column(i);
+            let mut dir: Vec<Vector3<f64>> = (0..k)
+                .map(|kk| self.force_basis(kk).iter().enumerate().fold(Vector3::zeros(), |a, (c, e)| a + e * v[d * kk + c]))
+                .collect();
+            let n = dir.iter().map(|x| x.norm_squared()).sum::<f64>().sqrt();
+            if n > 0.0 {
+                dir.iter_mut().for_each(|x| *x /= n);
+            }
+            dirs.push(dir);
+        }
+        dirs
+    }
+
+    /// The error for unobservable force directions (no prior), naming them.
+    fn unobservable_error(&self, dirs: &[Vec<Vector3<f64>>]) -> Error {
+        let used = self.mask.iter().filter(|b| **b).count();
+        let text: Vec<String> = dirs
+            .iter()
+            .map(|dir| {
+                let parts: Vec<String> = dir
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, f)| f.norm() > 1e-6)
+                    .map(|(kk, f)| {
+                        let u = f / f.norm();
+                        format!(
+                            "point {kk} ({} m) along [{:.3}, {:.3}, {:.3}] (global)",
+                            self.settings.force_points[kk], u[0], u[1], u[2]
+                        )
+                    })
+                    .collect();
+                parts.join(" with ")
+            })
+            .collect();
+        let masked = used < self.mask.len();
+        Error::arg(
+            if masked { "sensor_mask" } else { "force_points" },
+            format!(
+                "{} force direction(s) not observable from the {used} used sensor(s) \
+                 (information below observability_threshold = {:e} of the best observed): {}; \
+                 set force_prior_sigma, use more sensors or fewer force points",
+                dirs.len(),
+                self.settings.observability_threshold,
+                text.join("; ")
+            ),
+        )
+    }
+
+    /// The status of a run (before `NotConverged`, which the caller sets).
+    fn classify(&self, e: &Estimate) -> EstimateStatus {
+        if !e.cost.is_finite() || e.p_value < self.settings.misfit_p_value {
+            return EstimateStatus::Misfit;
+        }
+        if !e.unobservable_directions.is_empty() {
+            return EstimateStatus::Unobservable;
+        }
+        if let Some(fmax) = self.settings.max_force {
+            if e.forces.iter().any(|f| f.norm() >= fmax * (1.0 - 1e-6)) {
+                return EstimateStatus::BoundActive;
+            }
+        }
+        if let Some((lo, hi)) = self.settings.actuator_force_limits {
+            let tol = 1e-4 * lo.abs().max(hi.abs());
+            if e.u.iter().any(|&u| u <= lo + tol || u >= hi - tol) {
+                return EstimateStatus::BoundActive;
+            }
+        }
+        EstimateStatus::Ok
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -735,7 +1243,36 @@ impl Estimator {
         }
         let actuator_length_errors =
             if self.settings.actuator_sigma.is_some() { p[nf..].to_vec() } else { vec![0.0; model.actuators.len()] };
+        // Fit statistic: every weighted row against every estimated parameter.
+        let chi2 = 2.0 * cost;
+        let dof = g.nrows().saturating_sub(g.ncols());
+        let p_value = chi_square_sf(chi2, dof);
+        let ss = self.settings.sensor_sigma;
+        let normalized_residuals: Vec<f64> = sensor_residuals.iter().map(|v| v / ss).collect();
+        let mut order: Vec<usize> = (0..model.sensors.len()).filter(|&i| self.mask[i]).collect();
+        let key = |i: usize| {
+            let v = normalized_residuals[i].abs();
+            if v.is_nan() {
+                f64::INFINITY
+            } else {
+                v
+            }
+        };
+        order.sort_by(|&a, &b| key(b).total_cmp(&key(a)));
+        order.truncate(3);
+        let unobservable_directions =
+            if self.settings.force_prior_sigma.is_some() { self.unobservable_directions(g) } else { Vec::new() };
         Ok(Estimate {
+            status: EstimateStatus::Ok,
+            chi2,
+            degrees_of_freedom: dof,
+            p_value,
+            normalized_residuals,
+            worst_sensors: order,
+            unobservable_directions,
+            optimality: f64::NAN,
+            start: StartPoint::ZeroForce,
+            elapsed_s: 0.0,
             forces,
             forces_local,
             force_covariance: cov_f,
@@ -756,9 +1293,26 @@ impl Estimator {
     }
 }
 
+/// `P(X >= chi2)` for `X` chi-square with `dof` degrees of freedom: the regularised
+/// upper incomplete gamma function `Q(dof/2, chi2/2)`. NaN for `dof == 0`, 0 for a
+/// `chi2` that is not finite.
+pub fn chi_square_sf(chi2: f64, dof: usize) -> f64 {
+    if dof == 0 {
+        return f64::NAN;
+    }
+    if !chi2.is_finite() {
+        return 0.0;
+    }
+    if chi2 <= 0.0 {
+        return 1.0;
+    }
+    puruspe::gammq(0.5 * dof as f64, 0.5 * chi2)
+}
+
 /// A streaming estimator for a control loop: each sample warm-starts from the
-/// last good estimate; a failed sample reports its error and the next sample
-/// starts again from the zero-force solution.
+/// last good estimate (status ok, unobservable or bound active; a misfit is
+/// returned but never warm-starts the next sample); a failed sample reports its
+/// error and the next sample starts again from the zero-force solution.
 #[derive(Debug)]
 pub struct Tracker {
     estimator: Estimator,
@@ -775,14 +1329,22 @@ impl Tracker {
         Self { estimator, last: None, stale_samples: 0, refresh_every: 10 }
     }
 
-    /// Estimates one sample.
+    /// Estimates one sample. An estimate whose status does not feed a warm start
+    /// ([`EstimateStatus::feeds_warm_start`], e.g. a misfit) is returned but the next
+    /// sample starts from the last good one; an error makes the next sample start
+    /// from the zero-force solution.
     pub fn update(&mut self, actuator_lengths: &[f64], sensor_lengths: &[f64]) -> Result<Estimate> {
-        let start = self.last.take();
         let allow_stale = self.stale_samples < self.refresh_every;
-        match self.estimator.estimate_inner(actuator_lengths, sensor_lengths, start.as_ref(), allow_stale) {
+        let start = self.last.take();
+        let out = self.estimator.estimate_inner(actuator_lengths, sensor_lengths, start.as_ref(), allow_stale);
+        match out {
             Ok(e) => {
-                self.stale_samples = if e.jacobian_fresh { 0 } else { self.stale_samples + 1 };
-                self.last = Some(e.clone());
+                if e.status.feeds_warm_start() {
+                    self.stale_samples = if e.jacobian_fresh { 0 } else { self.stale_samples + 1 };
+                    self.last = Some(e.clone());
+                } else {
+                    self.last = start;
+                }
                 Ok(e)
             }
             Err(e) => {
@@ -790,6 +1352,11 @@ impl Tracker {
                 Err(e)
             }
         }
+    }
+
+    /// The estimator the tracker runs.
+    pub fn estimator(&self) -> &Estimator {
+        &self.estimator
     }
 
     /// Forgets the last estimate.
