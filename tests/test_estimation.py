@@ -357,12 +357,14 @@ def test_unobservable_problem_raises_value_error(
     paper: rdsr.Model, s7_tip: tuple[np.ndarray, rdsr.StaticSolution], kwargs: dict[str, object]
 ) -> None:
     # A force at the clamped base moves nothing; with every sensor masked nothing
-    # is measured. Either way the normal matrix is singular and the core says so.
+    # is measured. Either way no direction is observed (3 of 3), found before iterating,
+    # and the error names the argument at fault and the cure.
     _, truth = s7_tip
     ys = truth.sensor_lengths if "sensor_mask" not in kwargs else np.full(18, np.nan)
     with pytest.raises(ValueError, match="force directions are not observable") as info:
         rdsr.Estimator(paper, **kwargs).estimate(truth.actuator_lengths, ys)  # type: ignore[arg-type]
-    assert "sensor_lengths" in str(info.value) and "force_prior_sigma" in str(info.value)
+    msg = str(info.value)
+    assert f"`{next(iter(kwargs))}`" in msg and "(3 of 3" in msg and "force_prior_sigma" in msg
 
 
 def test_outer_iteration_limit_raises_convergence_error(
@@ -423,8 +425,10 @@ def test_tracker_follows_a_slow_trajectory_and_recovers_after_bad_samples(
 
 
 def test_tracker_jacobian_refresh(paper: rdsr.Model) -> None:
-    # A slow trajectory: with refresh_every=0 every sample recomputes the
-    # reduced Jacobian; by default some samples reuse the previous one.
+    # A slow trajectory: with refresh_every=0 every step recomputes the reduced
+    # Jacobian; by default warm samples take chord steps with the previous one.
+    # Either way every converged estimate is verified on, and its covariance
+    # comes from, the exact Jacobian at its final point, so the two agree.
     samples = []
     for i in range(12):
         rods = list(S7)
@@ -439,13 +443,12 @@ def test_tracker_jacobian_refresh(paper: rdsr.Model) -> None:
     fresh = []
     for ya, ys, force in samples:
         a, d = always.update(ya, ys), default.update(ya, ys)
-        assert a.jacobian_fresh
+        assert a.jacobian_fresh and d.jacobian_fresh
+        assert a.status == d.status == "ok" and a.converged and d.converged
         fresh.append(d.jacobian_fresh)
         np.testing.assert_allclose(a.forces, [force], rtol=0, atol=1e-6)
         np.testing.assert_allclose(d.forces, [force], rtol=0, atol=1e-6)
-        if d.jacobian_fresh:
-            np.testing.assert_allclose(d.force_covariance, a.force_covariance, rtol=1e-6)
-    assert fresh[0] and not all(fresh)
+        np.testing.assert_allclose(d.force_covariance, a.force_covariance, rtol=1e-6)
     assert est.estimate(*samples[0][:2]).jacobian_fresh
     with pytest.raises(ValueError, match="refresh_every"):
         rdsr.Tracker(est, refresh_every=-1)

@@ -1127,10 +1127,11 @@ impl Estimator {
         Error::arg(
             if masked { "sensor_mask" } else { "force_points" },
             format!(
-                "{} force direction(s) not observable from the {used} used sensor(s) \
-                 (information below observability_threshold = {:e} of the best observed): {}; \
+                "force directions are not observable from the {used} used sensor(s) ({} of {}; \
+                 information at most observability_threshold = {:e} times the best observed): {}; \
                  set force_prior_sigma, use more sensors or fewer force points",
                 dirs.len(),
+                self.n_force_params(),
                 self.settings.observability_threshold,
                 text.join("; ")
             ),
@@ -1317,9 +1318,12 @@ pub fn chi_square_sf(chi2: f64, dof: usize) -> f64 {
 pub struct Tracker {
     estimator: Estimator,
     last: Option<Estimate>,
-    /// Samples since the reduced Jacobian was last recomputed.
+    /// Samples in a row that were allowed chord steps.
     stale_samples: usize,
-    /// Recompute the reduced Jacobian at least every this many samples (default 10; 0 = every sample).
+    /// Samples in a row that may take their steps with the previous sample's final
+    /// reduced Jacobian (chord Gauss-Newton) before one that recomputes it at every
+    /// step (default 10; 0 = never). Either way a converged estimate is verified on,
+    /// and its covariance computed from, the exact Jacobian at its final point.
     pub refresh_every: usize,
 }
 
@@ -1340,7 +1344,7 @@ impl Tracker {
         match out {
             Ok(e) => {
                 if e.status.feeds_warm_start() {
-                    self.stale_samples = if e.jacobian_fresh { 0 } else { self.stale_samples + 1 };
+                    self.stale_samples = if allow_stale { self.stale_samples + 1 } else { 0 };
                     self.last = Some(e.clone());
                 } else {
                     self.last = start;

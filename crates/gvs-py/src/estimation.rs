@@ -5,23 +5,25 @@
 //! finiteness of the measurements is checked by the core, which knows the
 //! sensor mask (masked sensors may hold NaN) and names every bad index.
 //!
-//! Non-convergence: a forward solve that fails inside the estimator arrives as
-//! the core's `NotConverged` (mapped to `ConvergenceError` as everywhere); an
-//! outer iteration that stops at its iteration limit returns an estimate with
-//! `converged == false` from the core, which is raised here as
-//! `ConvergenceError` too, with the unconverged estimate attached as
-//! `estimate`. A returned `Estimate` has therefore always converged.
+//! Status: every returned `Estimate` carries `status` ("ok", "misfit",
+//! "unobservable", "bound_active"); check it before trusting the numbers. An
+//! estimate that reaches no verified minimum (outer iteration limit, wall-time
+//! limit `max_time_s`) arrives as the core's `EstimateNotConverged` and is
+//! raised here as `ConvergenceError` with the unconverged estimate attached as
+//! `estimate` (its status "not_converged"); a forward solve that fails inside
+//! the estimator arrives as the core's `NotConverged` (mapped to
+//! `ConvergenceError` as everywhere, without an estimate). Unobservable force
+//! directions without a prior raise `ValueError` naming them.
 
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
-use std::time::Instant;
 
 use gvs_core::estimation::{Estimate, Estimator, EstimatorSettings, ForceModel, Tracker};
 use gvs_core::model::Control;
 use gvs_core::solver::{actuator_lengths, sensor_lengths};
 use gvs_core::{Error as CoreError, LoadSpec};
 use nalgebra::{DMatrix, Vector3};
-use numpy::ndarray::Array2;
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
+use numpy::ndarray::{Array2, Array3};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
@@ -94,45 +96,40 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 /// What a call of the core estimator or tracker returned, before conversion.
 type CoreOutcome = Result<Result<Estimate, CoreError>, String>;
 
-/// Shared by `Estimator.estimate` and `Tracker.update`: maps errors, raises
-/// `ConvergenceError` for an estimate whose outer iteration did not converge.
+/// Shared by `Estimator.estimate` and `Tracker.update`: maps errors; an
+/// estimate without a verified minimum raises `ConvergenceError` with the
+/// estimate attached.
 fn finish(
     py: Python<'_>,
     outcome: CoreOutcome,
     model: &Arc<gvs_core::Model>,
     settings: &Arc<EstimatorSettings>,
-    elapsed_s: f64,
 ) -> PyResult<PyEstimate> {
-    let estimate = match outcome {
-        Ok(Ok(e)) => e,
-        Ok(Err(e)) => return Err(map_error(py, e)),
-        Err(what) => return Err(PyRuntimeError::new_err(format!("internal error in gvs-core: {what}"))),
-    };
-    let wrapped = PyEstimate {
+    let wrap = |estimate: Estimate| PyEstimate {
         model: Arc::clone(model),
         settings: Arc::clone(settings),
         estimate,
-        elapsed_s,
         solution: OnceLock::new(),
     };
-    if wrapped.estimate.converged {
-        return Ok(wrapped);
-    }
-    let e = &wrapped.estimate;
-    let reason =
-        format!("estimator: no convergence within max_iterations = {} outer iterations", settings.max_iterations);
-    let residual_norm = (2.0 * e.cost).sqrt();
+    let (reason, estimate) = match outcome {
+        Ok(Ok(e)) => return Ok(wrap(e)),
+        Ok(Err(CoreError::EstimateNotConverged { reason, estimate })) => (reason, *estimate),
+        Ok(Err(e)) => return Err(map_error(py, e)),
+        Err(what) => return Err(PyRuntimeError::new_err(format!("internal error in gvs-core: {what}"))),
+    };
+    let residual_norm = (2.0 * estimate.cost).sqrt();
+    let elapsed_s = estimate.elapsed_s;
     let message =
-        format!("solver did not converge: {reason} (weighted residual norm {residual_norm:.3e}, {elapsed_s:.3} s)");
+        format!("solver did not converge: estimator: {reason} (weighted residual norm {residual_norm:.3e}, {elapsed_s:.3} s)");
     let err = ConvergenceError::new_err(message);
     let v = err.value(py);
-    let _ = v.setattr("reason", reason);
-    let _ = v.setattr("iterations", e.iterations);
+    let _ = v.setattr("reason", format!("estimator: {reason}"));
+    let _ = v.setattr("iterations", estimate.iterations);
     let _ = v.setattr("residual_norm", residual_norm);
     let _ = v.setattr("elapsed_s", elapsed_s);
-    let _ = v.setattr("q", PyArray1::from_slice(py, &e.q));
-    let _ = v.setattr("u", PyArray1::from_slice(py, &e.u));
-    let _ = v.setattr("estimate", Py::new(py, wrapped)?);
+    let _ = v.setattr("q", PyArray1::from_slice(py, &estimate.q));
+    let _ = v.setattr("u", PyArray1::from_slice(py, &estimate.u));
+    let _ = v.setattr("estimate", Py::new(py, wrap(estimate))?);
     Err(err)
 }
 
@@ -158,12 +155,16 @@ impl PyEstimator {
     /// |f| <= max_force on each force, N (None = none). sensor_mask: one bool
     /// per sensor (False = left out), None = all. actuator_force_limits: (min, max) box on
     /// every actuator force, N, tension positive (None = none). max_iterations: outer
-    /// iterations (core default 40). max_time_s: wall-time cap of each inner
-    /// forward solve, s (core default 2).
+    /// iterations (core default 40). max_time_s: wall-time bound of each whole
+    /// estimate, s (core default 0.5; the inner forward solves get the time left).
+    /// misfit_p_value: chi-square p-value below which a fit is "misfit" (core
+    /// default 1e-6; 0 = off). observability_threshold: relative information below
+    /// which a force direction is unobservable (core default 1e-8).
     #[new]
     #[pyo3(signature = (model, force_points, sensor_sigma=5e-4, actuator_sigma=None, force_prior_sigma=None,
                         force_model="free", max_force=None, sensor_mask=None, actuator_force_limits=None,
-                        max_iterations=None, max_time_s=None))]
+                        max_iterations=None, max_time_s=None, misfit_p_value=None,
+                        observability_threshold=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -178,6 +179,8 @@ impl PyEstimator {
         actuator_force_limits: Option<(f64, f64)>,
         max_iterations: Option<usize>,
         max_time_s: Option<f64>,
+        misfit_p_value: Option<f64>,
+        observability_threshold: Option<f64>,
     ) -> PyResult<Self> {
         guard(|| {
             let model = Arc::clone(&model.get().model);
@@ -217,7 +220,13 @@ impl PyEstimator {
                 if !(t.is_finite() && t > 0.0) {
                     return Err(PyValueError::new_err(format!("max_time_s: must be a finite number > 0, got {t}")));
                 }
-                settings.forward.max_time_s = t;
+                settings.max_time_s = t;
+            }
+            if let Some(pv) = misfit_p_value {
+                settings.misfit_p_value = pv;
+            }
+            if let Some(t) = observability_threshold {
+                settings.observability_threshold = t;
             }
             let estimator = Estimator::new(&model, settings.clone()).map_err(|e| map_error(py, e))?;
             let settings = Arc::new(estimator.settings().clone());
@@ -229,8 +238,10 @@ impl PyEstimator {
     /// lengths (n_actuators,) and sensor lengths (n_sensors,); masked sensors
     /// may hold NaN. Starts from the zero-force solution of the measured
     /// actuator lengths, or from `start` (an Estimate of an estimator of the
-    /// same model, force points, force model and actuator-sigma use). Raises ValueError on bad input or an
-    /// unobservable problem, ConvergenceError when it does not converge.
+    /// same model, force points, force model and actuator-sigma use). Returns an
+    /// Estimate with its status; raises ValueError on bad input or unobservable
+    /// force directions (named), ConvergenceError (with `estimate`) when no
+    /// verified minimum is reached within max_iterations or max_time_s.
     #[pyo3(signature = (actuator_lengths, sensor_lengths, start=None))]
     fn estimate(
         &self,
@@ -262,9 +273,8 @@ impl PyEstimator {
                 None => None,
             };
             let estimator = &self.estimator;
-            let t0 = Instant::now();
             let outcome = py.detach(|| guard_core(|| lock(estimator).estimate(&ya, &ys, start_est)));
-            finish(py, outcome, &self.model, &self.settings, t0.elapsed().as_secs_f64())
+            finish(py, outcome, &self.model, &self.settings)
         })
     }
 
@@ -325,6 +335,18 @@ impl PyEstimator {
         self.settings.max_iterations
     }
 
+    /// Wall-time bound of one estimate, s.
+    #[getter]
+    fn max_time_s(&self) -> f64 {
+        self.settings.max_time_s
+    }
+
+    /// Chi-square p-value below which a fit is "misfit".
+    #[getter]
+    fn misfit_p_value(&self) -> f64 {
+        self.settings.misfit_p_value
+    }
+
     fn __repr__(&self) -> String {
         let s = &self.settings;
         format!(
@@ -346,12 +368,14 @@ impl PyEstimator {
 
 // ----------------------------------------------------------------- Tracker ----
 
-/// Streaming estimation: each sample warm-starts from the last good estimate;
-/// a failed sample raises and the next one starts again from the zero-force
-/// solution. Holds its own copy of the estimator (same model and settings).
-/// A warm sample may reuse the previous sample's reduced Jacobian (chord
-/// Gauss-Newton, see `Estimate.jacobian_fresh`); it is recomputed at least
-/// every `refresh_every` samples (0 = every sample).
+/// Streaming estimation: each sample warm-starts from the last good estimate
+/// (status ok, unobservable or bound_active; a misfit is returned but does not
+/// warm-start the next sample); a failed sample raises and the next one starts
+/// again from the zero-force solution. Holds its own copy of the estimator
+/// (same model and settings). A warm sample may take its steps with the
+/// previous sample's reduced Jacobian (chord Gauss-Newton); convergence is
+/// always verified on the exact one, and it is recomputed at least every
+/// `refresh_every` samples (0 = every sample).
 #[pyclass(module = "rdsr._core", name = "Tracker", frozen)]
 pub(crate) struct PyTracker {
     model: Arc<gvs_core::Model>,
@@ -392,22 +416,10 @@ impl PyTracker {
             let ya = measurements("actuator_lengths", actuator_lengths, self.model.actuators.len())?;
             let ys = measurements("sensor_lengths", sensor_lengths, self.model.sensors.len())?;
             let tracker = &self.tracker;
-            let t0 = Instant::now();
-            let outcome = py.detach(|| {
-                guard_core(|| {
-                    let mut t = lock(tracker);
-                    let r = t.update(&ya, &ys);
-                    if !matches!(&r, Ok(e) if e.converged) {
-                        // The core keeps an unconverged estimate as the next start; we raise
-                        // for it, so the next sample starts cold, as after any failure.
-                        t.reset();
-                    }
-                    r
-                })
-            });
+            let outcome = py.detach(|| guard_core(|| lock(tracker).update(&ya, &ys)));
             // A panic may leave a half-updated last estimate behind.
             let outcome = outcome.inspect_err(|_| lock(tracker).reset());
-            finish(py, outcome, &self.model, &self.settings, t0.elapsed().as_secs_f64())
+            finish(py, outcome, &self.model, &self.settings)
         })
     }
 
@@ -423,13 +435,12 @@ impl PyTracker {
 
 // ---------------------------------------------------------------- Estimate ----
 
-/// The result of one estimation (always converged: a failure raises).
+/// The result of one estimation, with its status (see `status`).
 #[pyclass(module = "rdsr._core", name = "Estimate", frozen)]
 pub(crate) struct PyEstimate {
     model: Arc<gvs_core::Model>,
     settings: Arc<EstimatorSettings>,
     estimate: Estimate,
-    elapsed_s: f64,
     solution: OnceLock<gvs_core::StaticSolution>,
 }
 
@@ -553,10 +564,91 @@ impl PyEstimate {
         PyArray1::from_slice(py, &self.estimate.sensor_residuals)
     }
 
-    /// Always True: an estimate that does not converge raises ConvergenceError.
+    /// Whether the outer iteration stopped at a verified minimum (first-order
+    /// optimality on the exact reduced Jacobian) with a finite cost. False only on
+    /// the estimate attached to a ConvergenceError and for a "misfit" whose cost is
+    /// not finite (e.g. a sensor reading of 1e300 m).
     #[getter]
     fn converged(&self) -> bool {
         self.estimate.converged
+    }
+
+    /// How far the estimate can be trusted: "ok" (verified minimum, plausible
+    /// fit, all force directions observed, no bound active), "misfit" (the fit is
+    /// implausible at the stated sigmas: p_value below misfit_p_value, see
+    /// worst_sensor_names), "unobservable" (with a prior: some force directions
+    /// fall back to it, see unobservable_directions), "bound_active" (max_force
+    /// or actuator_force_limits active), "not_converged" (only on the estimate of
+    /// a ConvergenceError). The first that applies in this order: not_converged,
+    /// misfit, unobservable, bound_active, ok.
+    #[getter]
+    fn status(&self) -> &'static str {
+        self.estimate.status.as_str()
+    }
+
+    /// Fit statistic chi2 = 2 cost = |W r|^2 over all weighted rows (used
+    /// sensors, actuator rows with actuator_sigma, prior rows with a prior).
+    #[getter]
+    fn chi2(&self) -> f64 {
+        self.estimate.chi2
+    }
+
+    /// Degrees of freedom of chi2: weighted rows minus estimated parameters (prior
+    /// rows count as measurements; actuator rows cancel their length errors).
+    #[getter]
+    fn degrees_of_freedom(&self) -> usize {
+        self.estimate.degrees_of_freedom
+    }
+
+    /// P(X >= chi2), X chi-square with degrees_of_freedom; NaN without degrees of
+    /// freedom, 0 for a cost that is not finite.
+    #[getter]
+    fn p_value(&self) -> f64 {
+        self.estimate.p_value
+    }
+
+    /// Sensor residuals over sensor_sigma, shape (n_sensors,); NaN for masked sensors.
+    #[getter]
+    fn normalized_residuals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.estimate.normalized_residuals)
+    }
+
+    /// Indices of up to three used sensors with the largest |normalized residual|,
+    /// largest first.
+    #[getter]
+    fn worst_sensors(&self) -> Vec<usize> {
+        self.estimate.worst_sensors.clone()
+    }
+
+    /// Names of `worst_sensors`.
+    #[getter]
+    fn worst_sensor_names(&self) -> Vec<String> {
+        self.estimate.worst_sensors.iter().map(|&i| self.model.sensors[i].name.clone()).collect()
+    }
+
+    /// With a prior: force directions the sensors do not observe, shape (m, k, 3)
+    /// (each a unit vector over all k force points, global frame); m = 0 when all
+    /// are observed.
+    #[getter]
+    fn unobservable_directions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f64>> {
+        let d = &self.estimate.unobservable_directions;
+        let k = self.estimate.forces.len();
+        Array3::from_shape_fn((d.len(), k, 3), |(i, j, c)| d[i][j][c]).into_pyarray(py)
+    }
+
+    /// Optimality at the final point: distance to the minimum of the local
+    /// Gauss-Newton model in posterior standard deviations (NaN if not checked).
+    #[getter]
+    fn optimality(&self) -> f64 {
+        self.estimate.optimality
+    }
+
+    /// Where the returned iteration started: "warm" (the start estimate or the
+    /// tracker's last good one), "zero_force", or "previous" (the estimator's last
+    /// good estimate, a restart after an implausible fit).
+    #[getter]
+    fn start(&self) -> &'static str {
+        self.estimate.start.as_str()
     }
 
     /// Outer (Levenberg-Marquardt) iterations.
@@ -566,8 +658,7 @@ impl PyEstimate {
     }
 
     /// Whether the covariance (and information, observability) come from the
-    /// reduced Jacobian of this sample: always for Estimator.estimate; a
-    /// Tracker may reuse the previous sample's.
+    /// exact reduced Jacobian at the final point (always for a converged estimate).
     #[getter]
     fn jacobian_fresh(&self) -> bool {
         self.estimate.jacobian_fresh
@@ -594,7 +685,7 @@ impl PyEstimate {
     /// Wall time of the estimate (core call, GIL released), s.
     #[getter]
     fn estimate_time_s(&self) -> f64 {
-        self.elapsed_s
+        self.estimate.elapsed_s
     }
 
     /// Name of the model.
@@ -607,8 +698,9 @@ impl PyEstimate {
         let f: Vec<String> =
             self.estimate.forces.iter().map(|f| format!("[{:.4}, {:.4}, {:.4}]", f[0], f[1], f[2])).collect();
         format!(
-            "Estimate(model={:?}, forces={} N, converged={}, iterations={}, cost={:.3e})",
+            "Estimate(model={:?}, status={:?}, forces={} N, converged={}, iterations={}, cost={:.3e})",
             self.model.name,
+            self.estimate.status.as_str(),
             f.join(", "),
             self.estimate.converged,
             self.estimate.iterations,
