@@ -37,6 +37,21 @@ fn bench(c: &mut Criterion) {
     c.bench_function("cold_solve_3N_tip", |b| {
         b.iter(|| solve_statics(&model, &mut ws, black_box(&input), false, &opts).unwrap())
     });
+    // The same solves without the stable-branch policy (no turn bound, unstable
+    // accepted, no continuation): the cost of that policy, measured side by side.
+    let plain =
+        SolveOptions { max_section_turn: f64::INFINITY, accept_unstable: true, continuation: false, ..Default::default() };
+    c.bench_function("cold_solve_3N_tip_plain_newton", |b| {
+        b.iter(|| solve_statics(&model, &mut ws, black_box(&input), false, &plain).unwrap())
+    });
+    solve_statics(&model, &mut ws, &input, false, &opts).unwrap();
+    c.bench_function("warm_solve_1mm_neighbour_plain_newton", |b| {
+        b.iter(|| {
+            ws.z.copy_from_slice(&solved);
+            solve_statics(&model, &mut ws, black_box(&input_near), true, &plain).unwrap()
+        })
+    });
+    solve_statics(&model, &mut ws, &input, false, &opts).unwrap();
     c.bench_function("warm_solve_1mm_neighbour", |b| {
         b.iter(|| {
             ws.z.copy_from_slice(&solved);

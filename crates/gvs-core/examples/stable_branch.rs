@@ -5,7 +5,7 @@
 //! arm. Prints how often they agree (tip within 1e-7 m), how often the solver
 //! refuses because the ramp ends on an unstable equilibrium, and the worst
 //! disagreement. Usage:
-//! `cargo run --release -p gvs-core --example stable_branch -- [cases] [order] [intervals] [torsion-only]`
+//! `cargo run --release -p gvs-core --example stable_branch -- [cases] [order] [intervals] [all|torsion-only] [ramp steps]`
 
 use gvs_core::kinematics::{forward, frame_at, ChainBuffer, PointLoad};
 use gvs_core::{solve_statics, Error, Model, SolveOptions, StaticsInput, Workspace};
@@ -23,6 +23,7 @@ fn main() {
     let order: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(6);
     let intervals: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(32);
     let torsion_only = args.get(4).is_some_and(|a| a == "torsion-only");
+    let ramp_steps: usize = args.get(5).and_then(|a| a.parse().ok()).unwrap_or(20);
     let strain = if torsion_only {
         format!("torsion = {order}, bend_y = 3, bend_z = 3, elongation = 0")
     } else {
@@ -32,7 +33,10 @@ fn main() {
         .replace("strain = { bend_y = 3, bend_z = 3, elongation = 0 }", &format!("strain = {{ {strain} }}"))
         .replace("intervals = 8 ", &format!("intervals = {intervals} "));
     let model = Model::from_toml_str(&text).expect("robot file");
-    println!("basis: {strain}; {intervals} intervals per module; {} DOF; {cases} cases", model.n_dof);
+    println!(
+        "basis: {strain}; {intervals} intervals per module; {} DOF; {cases} cases; reference ramp of {ramp_steps} steps",
+        model.n_dof
+    );
     let plain =
         SolveOptions { max_section_turn: f64::INFINITY, continuation: false, accept_unstable: true, ..Default::default() };
     let mut seed = 7u64;
@@ -54,13 +58,13 @@ fn main() {
         // Reference ramp.
         let mut wr = Workspace::new(&model);
         let mut reference = None;
-        for k in 1..=20 {
-            let l = k as f64 / 20.0;
+        for k in 1..=ramp_steps {
+            let l = k as f64 / ramp_steps as f64;
             let a: Vec<f64> = act.iter().map(|v| v * l).collect();
             let ld: Vec<PointLoad> = loads.iter().map(|p| PointLoad { force: p.force * l, ..*p }).collect();
             let input = StaticsInput { actuation: &a, loads: &ld, gravity: model.gravity * l };
             match solve_statics(&model, &mut wr, &input, k > 1, &plain) {
-                Ok(r) if k == 20 => reference = Some((tip(&model, wr.q()), r.stable)),
+                Ok(r) if k == ramp_steps => reference = Some((tip(&model, wr.q()), r.stable)),
                 Ok(_) => {}
                 Err(_) => break,
             }
@@ -85,7 +89,15 @@ fn main() {
             }
             (Err(Error::NotConverged(_)), Some((_, false))) => refused += 1,
             (_, None) => ramp_failed += 1,
-            _ => wrong += 1,
+            (got, reference) => {
+                wrong += 1;
+                    println!(
+                    "  disagreement: rods {rods:.4?}, loads {:?}: solve {:?}, ramp end stable {:?}",
+                    loads.iter().map(|l| (l.point.x, l.force.as_slice().to_vec())).collect::<Vec<_>>(),
+                    got.map(|r| (r.stable, r.continuation_steps)).map_err(|e| e.to_string()),
+                    reference.map(|r| r.1)
+                );
+            }
         }
     }
     println!("agree with the ramp (tip < 1e-7 m): {agreed}");
