@@ -41,9 +41,13 @@ def test_unstable_branch_raises_with_reason() -> None:
     with pytest.raises(rdsr.ConvergenceError) as info:
         model.solve(act, loads=[rdsr.PointForce("tip", [0.0, 0.0, 2.0])])
     assert "no stable equilibrium" in str(info.value)
-    # Along y the same arm stays stable and is solved.
-    sol = model.solve(act, loads=[rdsr.PointForce("tip", [0.0, 2.0, 0.0])])
+    # Half the force keeps it stable; so does 2 N along y on S7 (continued in load).
+    sol = model.solve(act, loads=[rdsr.PointForce("tip", [0.0, 0.0, 1.0])])
     assert sol.stable and sol.min_projected_eigenvalue > 0.0
+    sol = model.solve(
+        model.actuation_from_rod_lengths(S7), loads=[rdsr.PointForce("tip", [0.0, 2.0, 0.0])]
+    )
+    assert sol.stable and sol.min_projected_eigenvalue > 0.0 and sol.continuation_steps >= 1
 
 
 def test_warm_start_matches_cold_solve() -> None:
