@@ -32,7 +32,8 @@ PAPER_ROBOT = "rdsr_2module.toml"
 ArcLength = Union[float, Literal["tip"]]
 
 #: Default size limits of a robot model (``gvs_core::Limits``, crates/gvs-core/src/limits.rs):
-#: ``max_dof`` (generalised coordinates), ``max_segments`` (Magnus intervals plus rigid
+#: ``max_dof`` (generalised coordinates), ``max_unknowns`` (coordinates plus
+#: length-controlled actuator forces, the solver's dense system), ``max_segments`` (Magnus intervals plus rigid
 #: links), ``max_length_points`` (length-quadrature points of all actuator and sensor
 #: paths), ``max_dense_bytes`` (K, the solver's four (n + n_L)^2 matrices and the path
 #: gradients, bytes), ``max_bytes`` (estimate of the whole model and a workspace, bytes).
@@ -189,7 +190,7 @@ class Model:
         Args:
             path: the TOML file (UTF-8).
             limits: size limits overriding :data:`DEFAULT_LIMITS` (any subset of its
-                keys: ``max_dof``, ``max_segments``, ``max_length_points``,
+                keys: ``max_dof``, ``max_unknowns``, ``max_segments``, ``max_length_points``,
                 ``max_dense_bytes``, ``max_bytes``; bytes in bytes).
 
         Raises:

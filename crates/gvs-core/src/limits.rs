@@ -16,8 +16,12 @@
 /// Upper bounds on the size of a model (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Limits {
-    /// Largest number of generalised coordinates `n` (default [`Limits::DEFAULT_MAX_DOF`] = 2048).
+    /// Largest number of generalised coordinates `n` (default [`Limits::DEFAULT_MAX_DOF`] = 1024).
     pub max_dof: usize,
+    /// Largest number of unknowns of the solver, `n + n_L` (coordinates plus
+    /// forces of the length-controlled actuators): each Newton step factorises a
+    /// dense (n + n_L)^2 matrix (default [`Limits::DEFAULT_MAX_UNKNOWNS`] = 1024).
+    pub max_unknowns: usize,
     /// Largest number of kinematic segments: Magnus intervals of all soft links
     /// plus one per rigid link (default [`Limits::DEFAULT_MAX_SEGMENTS`] = 262 144).
     pub max_segments: usize,
@@ -29,7 +33,7 @@ pub struct Limits {
     /// workspace: `K` (n x n), the Jacobian, normal matrix, damped copy and LU
     /// factor of the solver (four (n + n_L)^2, n_L the length-controlled
     /// actuators) and the actuator and sensor path gradients (n x (actuators +
-    /// sensors)) (default [`Limits::DEFAULT_MAX_DENSE_BYTES`] = 512 MiB).
+    /// sensors)) (default [`Limits::DEFAULT_MAX_DENSE_BYTES`] = 128 MiB).
     pub max_dense_bytes: usize,
     /// Largest estimated size in bytes of the whole model and one solver
     /// workspace: the dense matrices plus the per-segment buffers (frames,
@@ -40,19 +44,22 @@ pub struct Limits {
 
 impl Limits {
     /// Default of [`Limits::max_dof`].
-    pub const DEFAULT_MAX_DOF: usize = 2048;
+    pub const DEFAULT_MAX_DOF: usize = 1024;
+    /// Default of [`Limits::max_unknowns`].
+    pub const DEFAULT_MAX_UNKNOWNS: usize = 1024;
     /// Default of [`Limits::max_segments`].
     pub const DEFAULT_MAX_SEGMENTS: usize = 1 << 18;
     /// Default of [`Limits::max_length_points`].
     pub const DEFAULT_MAX_LENGTH_POINTS: usize = 1 << 22;
     /// Default of [`Limits::max_dense_bytes`].
-    pub const DEFAULT_MAX_DENSE_BYTES: usize = 512 << 20;
+    pub const DEFAULT_MAX_DENSE_BYTES: usize = 128 << 20;
     /// Default of [`Limits::max_bytes`].
     pub const DEFAULT_MAX_BYTES: usize = 1 << 30;
 
     /// No limit at all (every field `usize::MAX`): for callers that size-check themselves.
     pub const UNLIMITED: Limits = Limits {
         max_dof: usize::MAX,
+        max_unknowns: usize::MAX,
         max_segments: usize::MAX,
         max_length_points: usize::MAX,
         max_dense_bytes: usize::MAX,
@@ -60,13 +67,14 @@ impl Limits {
     };
 
     /// The names of the fields, as used by the Python binding's `limits` dictionary.
-    pub const FIELD_NAMES: [&'static str; 5] =
-        ["max_dof", "max_segments", "max_length_points", "max_dense_bytes", "max_bytes"];
+    pub const FIELD_NAMES: [&'static str; 6] =
+        ["max_dof", "max_unknowns", "max_segments", "max_length_points", "max_dense_bytes", "max_bytes"];
 
     /// The value of field `name` (one of [`Limits::FIELD_NAMES`]).
     pub fn get(&self, name: &str) -> Option<usize> {
         Some(match name {
             "max_dof" => self.max_dof,
+            "max_unknowns" => self.max_unknowns,
             "max_segments" => self.max_segments,
             "max_length_points" => self.max_length_points,
             "max_dense_bytes" => self.max_dense_bytes,
@@ -79,6 +87,7 @@ impl Limits {
     pub fn set(&mut self, name: &str, value: usize) -> bool {
         match name {
             "max_dof" => self.max_dof = value,
+            "max_unknowns" => self.max_unknowns = value,
             "max_segments" => self.max_segments = value,
             "max_length_points" => self.max_length_points = value,
             "max_dense_bytes" => self.max_dense_bytes = value,
@@ -93,6 +102,7 @@ impl Default for Limits {
     fn default() -> Self {
         Self {
             max_dof: Self::DEFAULT_MAX_DOF,
+            max_unknowns: Self::DEFAULT_MAX_UNKNOWNS,
             max_segments: Self::DEFAULT_MAX_SEGMENTS,
             max_length_points: Self::DEFAULT_MAX_LENGTH_POINTS,
             max_dense_bytes: Self::DEFAULT_MAX_DENSE_BYTES,

@@ -1398,6 +1398,18 @@ fn check_dense_size(spec: &RobotSpec, n: usize, segments: usize, limits: &Limits
     if n > limits.max_dof {
         return Err(Error::robot("links", format!("{} (limit max_dof = {})", what(), limits.max_dof)));
     }
+    let n_length = spec.actuators.iter().filter(|a| a.control == "length").count();
+    if n.saturating_add(n_length) > limits.max_unknowns {
+        return Err(Error::robot(
+            "actuators",
+            format!(
+                "the solver needs {} unknowns ({n} coordinates + {n_length} length-controlled actuator forces), {} of Jacobian and workspace matrices (limit max_unknowns = {})",
+                n + n_length,
+                fmt_bytes(solver),
+                limits.max_unknowns
+            ),
+        ));
+    }
     if dense > limits.max_dense_bytes as u128 {
         return Err(Error::robot(
             "links",

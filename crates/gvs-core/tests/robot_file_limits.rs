@@ -41,12 +41,16 @@ fn a_huge_dof_file_is_refused_with_the_sizes_it_would_need() {
     // 19 200 coordinates; K = 19200^2 * 8 bytes = 2 949 120 000 bytes.
     assert!(message.contains("19200 generalised coordinates"), "{message}");
     assert!(message.contains("2949120000 bytes"), "{message}");
-    assert!(message.contains("max_dof = 2048"), "{message}");
+    assert!(message.contains("max_dof = 1024"), "{message}");
 }
 
 #[test]
 fn limits_are_configurable() {
     // The paper robot (18 DOF) under a limit of 17 coordinates is refused, at 18 it loads.
+    let (key, message) =
+        robot_error(Model::from_toml_str_with_limits(TWO_MODULE, &Limits { max_unknowns: 23, ..Limits::default() }));
+    assert_eq!(key, "actuators");
+    assert!(message.contains("24 unknowns (18 coordinates + 6 length-controlled"), "{message}");
     let mut limits = Limits { max_dof: 17, ..Limits::default() };
     let (_, message) = robot_error(Model::from_toml_str_with_limits(TWO_MODULE, &limits));
     assert!(message.contains("18 generalised coordinates") && message.contains("max_dof = 17"), "{message}");
