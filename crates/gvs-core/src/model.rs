@@ -343,10 +343,7 @@ impl Model {
             let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
             Error::RobotFile {
                 key: "<file>".into(),
-                message: format!(
-                    "{source}: not UTF-8 text: invalid byte 0x{:02x} at byte offset {at}",
-                    bytes[at]
-                ),
+                message: format!("{source}: not UTF-8 text: invalid byte 0x{:02x} at byte offset {at}", bytes[at]),
                 line: Some(line),
             }
         })?;
@@ -564,7 +561,8 @@ impl Model {
                                 format!("{k}.youngs_modulus")
                             };
                             for (c, (v, name)) in sig.iter().zip(["GJ", "EIy", "EIz", "EA", "GAy", "GAz"]).enumerate() {
-                                let which = if c == 1 || c == 2 || c == 3 { format!("{k}.youngs_modulus") } else { mk.clone() };
+                                let which =
+                                    if c == 1 || c == 2 || c == 3 { format!("{k}.youngs_modulus") } else { mk.clone() };
                                 derived(&which, &format!("section stiffness {name}"), *v, SCALE_MIN, &mat)?;
                             }
                             let mpl = derived(
@@ -588,7 +586,13 @@ impl Model {
                             ];
                             for (v, name) in vals.iter().zip(["GJ", "EIy", "EIz", "EA", "GAy", "GAz"]) {
                                 let sk = format!("{k}.{name}");
-                                derived(&sk, &format!("section stiffness {name}"), *v, SCALE_MIN, &format!("{name} = {}", num(*v)))?;
+                                derived(
+                                    &sk,
+                                    &format!("section stiffness {name}"),
+                                    *v,
+                                    SCALE_MIN,
+                                    &format!("{name} = {}", num(*v)),
+                                )?;
                             }
                             let m = non_negative(&format!("{key}.mass_per_length"), ls.mass_per_length.unwrap_or(0.0))?;
                             (vals, m)
@@ -1038,7 +1042,8 @@ impl Model {
                 let (a, b) = (piece[0], piece[1]);
                 // `section_stiffness_at` over the rods only (zero terms do not change the sum).
                 let mid = 0.5 * (a + b);
-                let r: f64 = rods.iter().filter(|a| a.start <= mid && mid <= a.end).map(|a| a.rod_bending_stiffness).sum();
+                let r: f64 =
+                    rods.iter().filter(|a| a.start <= mid && mid <= a.end).map(|a| a.rod_bending_stiffness).sum();
                 let mut sig = s.section_stiffness;
                 sig[1] += r;
                 sig[2] += r;
@@ -1176,7 +1181,15 @@ impl PathIndex {
         let (st, h, n) = (self.starts[k], self.widths[k], self.intervals[k]);
         let lo = ((s - self.tol - st) / h).floor() - 1.0;
         let hi = ((e + self.tol - st) / h).floor() + 2.0;
-        let clamp = |v: f64| if v <= 0.0 { 0 } else if v >= n as f64 { n } else { v as usize };
+        let clamp = |v: f64| {
+            if v <= 0.0 {
+                0
+            } else if v >= n as f64 {
+                n
+            } else {
+                v as usize
+            }
+        };
         let (lo, hi) = (clamp(lo), clamp(hi));
         lo..hi.max(lo)
     }
@@ -1223,12 +1236,7 @@ impl SlotTable {
         // Slots of a link lie more than 1e-14 m apart, so the window holds a few.
         let lo = (li, ordered_bits(x - 2e-14));
         let hi = (li, ordered_bits(x + 2e-14));
-        let found = self
-            .index
-            .range(lo..=hi)
-            .map(|(_, &i)| i)
-            .filter(|&i| (self.slots[i].x - x).abs() <= 1e-14)
-            .min();
+        let found = self.index.range(lo..=hi).map(|(_, &i)| i).filter(|&i| (self.slots[i].x - x).abs() <= 1e-14).min();
         match found {
             Some(i) => i,
             None => {
@@ -1299,7 +1307,8 @@ fn check_routing(key: &str, routing: &Routing) -> Result<()> {
     derived(&rk, "offset radius squared r^2 (geometric stiffness per unit tension)", radius * radius, 0.0, &inputs)?;
     if rate != 0.0 {
         let hk = format!("{key}.helix_turns_per_m");
-        let inputs = format!("radius = {}, helix_turns_per_m = {}", num(radius), num(rate / (2.0 * std::f64::consts::PI)));
+        let inputs =
+            format!("radius = {}, helix_turns_per_m = {}", num(radius), num(rate / (2.0 * std::f64::consts::PI)));
         derived(&hk, "helix rate 2 pi turns_per_m", rate, 0.0, &inputs)?;
         let dp = radius * rate;
         derived(&hk, "path slope |d'| = r 2 pi turns_per_m", dp, 0.0, &inputs)?;
@@ -1374,7 +1383,10 @@ fn segment_bytes() -> u128 {
         + 2 * size_of::<MassPoint>()
         + size_of::<(usize, usize)>()
         + chain(size_of::<Se3<f64>>(), size_of::<Vector6<f64>>())
-        + chain(size_of::<Se3<Dual<{ crate::statics::CHUNK }>>>(), size_of::<Vector6<Dual<{ crate::statics::CHUNK }>>>())
+        + chain(
+            size_of::<Se3<Dual<{ crate::statics::CHUNK }>>>(),
+            size_of::<Vector6<Dual<{ crate::statics::CHUNK }>>>(),
+        )
         + size_of::<Vector6<f64>>()) as u128
 }
 
@@ -1413,7 +1425,12 @@ fn check_dense_size(spec: &RobotSpec, n: usize, segments: usize, limits: &Limits
     if dense > limits.max_dense_bytes as u128 {
         return Err(Error::robot(
             "links",
-            format!("{}, dense total {} (limit max_dense_bytes = {})", what(), fmt_bytes(dense), limits.max_dense_bytes),
+            format!(
+                "{}, dense total {} (limit max_dense_bytes = {})",
+                what(),
+                fmt_bytes(dense),
+                limits.max_dense_bytes
+            ),
         ));
     }
     if segments > limits.max_segments {

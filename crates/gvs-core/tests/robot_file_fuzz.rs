@@ -59,9 +59,8 @@ fn numbers(text: &str) -> Vec<(usize, usize)> {
         if c == b'\n' {
             in_comment = false;
         }
-        let starts = (c.is_ascii_digit() || c == b'-' || c == b'.')
-            && i > 0
-            && matches!(b[i - 1], b' ' | b'=' | b'[' | b',');
+        let starts =
+            (c.is_ascii_digit() || c == b'-' || c == b'.') && i > 0 && matches!(b[i - 1], b' ' | b'=' | b'[' | b',');
         if !in_comment && starts {
             let mut j = i;
             while j < b.len() && (b[j].is_ascii_alphanumeric() || matches!(b[j], b'.' | b'-' | b'+' | b'_')) {
@@ -79,8 +78,22 @@ fn numbers(text: &str) -> Vec<(usize, usize)> {
 }
 
 const VALUES: [&str; 16] = [
-    "0", "-1", "1e300", "-1e300", "1e-300", "1e150", "1e-150", "nan", "inf", "-inf", "\"NaN\"", "1e15", "4097",
-    "100000", "18446744073709551616", "0.5",
+    "0",
+    "-1",
+    "1e300",
+    "-1e300",
+    "1e-300",
+    "1e150",
+    "1e-150",
+    "nan",
+    "inf",
+    "-inf",
+    "\"NaN\"",
+    "1e15",
+    "4097",
+    "100000",
+    "18446744073709551616",
+    "0.5",
 ];
 
 /// Whole-file mutations, by class.
@@ -109,8 +122,11 @@ fn mutate(class: &str, text: &str, rng: &mut Rng) -> Vec<u8> {
                 3 => {
                     // All six strains at order 15 on every soft link, links repeated.
                     let all = "strain = { torsion = 15, bend_y = 15, bend_z = 15, elongation = 15, shear_y = 15, shear_z = 15 }";
-                    let mut t: String =
-                        text.lines().map(|l| if l.starts_with("strain =") { all } else { l }).collect::<Vec<_>>().join("\n");
+                    let mut t: String = text
+                        .lines()
+                        .map(|l| if l.starts_with("strain =") { all } else { l })
+                        .collect::<Vec<_>>()
+                        .join("\n");
                     let links = t.find("[[links]]").unwrap_or(0);
                     let block = t[links..].split("[[actuators]]").next().unwrap_or("").to_string();
                     let copies = 1 + rng.below(40);
@@ -130,7 +146,10 @@ fn mutate(class: &str, text: &str, rng: &mut Rng) -> Vec<u8> {
                             let block = text[at..][table.len()..].split("[[").next().unwrap_or("");
                             let mut t = text.to_string();
                             for k in 0..2000 + rng.below(3000) {
-                                t.push_str(&format!("\n{table}{}", block.replacen("name = \"", &format!("name = \"f{k}_"), 1)));
+                                t.push_str(&format!(
+                                    "\n{table}{}",
+                                    block.replacen("name = \"", &format!("name = \"f{k}_"), 1)
+                                ));
                             }
                             t
                         }
@@ -143,10 +162,18 @@ fn mutate(class: &str, text: &str, rng: &mut Rng) -> Vec<u8> {
         "delete" => {
             let keyed: Vec<usize> = lines.iter().enumerate().filter(|(_, l)| l.contains('=')).map(|(i, _)| i).collect();
             let drop = keyed[rng.below(keyed.len())];
-            lines.iter().enumerate().filter(|(i, _)| *i != drop).map(|(_, l)| *l).collect::<Vec<_>>().join("\n").into_bytes()
+            lines
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != drop)
+                .map(|(_, l)| *l)
+                .collect::<Vec<_>>()
+                .join("\n")
+                .into_bytes()
         }
         "duplicate" => {
-            let heads: Vec<usize> = lines.iter().enumerate().filter(|(_, l)| l.starts_with('[')).map(|(i, _)| i).collect();
+            let heads: Vec<usize> =
+                lines.iter().enumerate().filter(|(_, l)| l.starts_with('[')).map(|(i, _)| i).collect();
             let h = heads[rng.below(heads.len())];
             let end = heads.iter().copied().find(|&k| k > h).unwrap_or(lines.len());
             let mut out: Vec<&str> = lines.clone();
@@ -322,10 +349,7 @@ fn mutated_robot_files_load_or_fail_with_a_typed_error() {
     let mut total = [0usize; 6];
     for (class, c) in &table {
         let tried: usize = c.iter().sum();
-        eprintln!(
-            "{class:10} {tried:>6} {:>12} {:>12} {:>10} {:>6} {:>5} {:>7}",
-            c[0], c[1], c[2], c[3], c[4], c[5]
-        );
+        eprintln!("{class:10} {tried:>6} {:>12} {:>12} {:>10} {:>6} {:>5} {:>7}", c[0], c[1], c[2], c[3], c[4], c[5]);
         for k in 0..6 {
             total[k] += c[k];
         }

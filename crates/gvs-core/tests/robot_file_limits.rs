@@ -94,9 +94,8 @@ fn straight_solve(model: &Model) -> Vec<f64> {
 fn the_finest_documented_discretisation_loads() {
     // intervals = 4096 and length_points = 32 are the documented maxima; this
     // file did not load in 420 s before (quadratic slot de-duplication).
-    let text = TWO_MODULE
-        .replace("intervals = 8 ", "intervals = 4096 ")
-        .replace("length_points = 3 ", "length_points = 32 ");
+    let text =
+        TWO_MODULE.replace("intervals = 8 ", "intervals = 4096 ").replace("length_points = 3 ", "length_points = 32 ");
     let t0 = Instant::now();
     let model = Model::from_toml_str(&text).unwrap();
     let load_s = t0.elapsed().as_secs_f64();

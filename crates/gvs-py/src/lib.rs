@@ -193,7 +193,8 @@ fn index(name: &str, i: i64, n: usize) -> PyResult<usize> {
 fn model_limits(d: Option<&Bound<'_, PyDict>>) -> PyResult<gvs_core::Limits> {
     let mut limits = gvs_core::Limits::default();
     for (k, v) in d.into_iter().flat_map(|d| d.iter()) {
-        let name: String = k.extract().map_err(|_| PyValueError::new_err(format!("limits: keys must be str, got {k}")))?;
+        let name: String =
+            k.extract().map_err(|_| PyValueError::new_err(format!("limits: keys must be str, got {k}")))?;
         let value: usize = v
             .extract()
             .map_err(|_| PyValueError::new_err(format!("limits[{name:?}]: expected an int >= 0, got {v}")))?;
@@ -238,7 +239,9 @@ impl PyModel {
     #[pyo3(signature = (text, limits = None))]
     fn from_toml_str(py: Python<'_>, text: &str, limits: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let limits = model_limits(limits)?;
-        guard(|| gvs_core::Model::from_toml_str_with_limits(text, &limits).map(Self::wrap).map_err(|e| map_error(py, e)))
+        guard(|| {
+            gvs_core::Model::from_toml_str_with_limits(text, &limits).map(Self::wrap).map_err(|e| map_error(py, e))
+        })
     }
 
     /// Reads, parses and validates a robot file (TOML) at `path`; text that is
