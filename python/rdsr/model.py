@@ -33,11 +33,12 @@ ArcLength = Union[float, Literal["tip"]]
 
 #: Default size limits of a robot model (``gvs_core::Limits``, crates/gvs-core/src/limits.rs):
 #: ``max_dof`` (generalised coordinates), ``max_unknowns`` (coordinates plus
-#: length-controlled actuator forces, the solver's dense system), ``max_segments`` (Magnus intervals plus rigid
-#: links), ``max_length_points`` (length-quadrature points of all actuator and sensor
-#: paths), ``max_dense_bytes`` (K, the solver's four (n + n_L)^2 matrices and the path
-#: gradients, bytes), ``max_bytes`` (estimate of the whole model and a workspace, bytes).
-#: A file exceeding one is refused before anything large is allocated.
+#: length-controlled actuator forces, the solver's dense system), ``max_segments``
+#: (Magnus intervals plus rigid links), ``max_length_points`` (length-quadrature
+#: points of all actuator and sensor paths), ``max_dense_bytes`` (K, the solver's four
+#: (n + n_L)^2 matrices and the path gradients, bytes), ``max_bytes`` (estimate of the
+#: whole model and a workspace, bytes). A file exceeding one is refused before
+#: anything large is allocated.
 DEFAULT_LIMITS: Mapping[str, int] = dict(_core.default_limits())
 
 
