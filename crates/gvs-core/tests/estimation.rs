@@ -299,7 +299,10 @@ fn force_cone_and_rod_force_box_are_respected() {
     };
     let scaled = f_true * (fmax / f_true.norm());
     println!("cost on the cone: estimate {:.6}, scaled truth {:.6}", e.cost, cost_of(scaled));
-    assert!((e.cost - cost_of(e.forces[0])).abs() < 1e-9 * (1.0 + e.cost));
+    // The estimate's cost is that of its force: the two forward solves agree to
+    // their tolerance (1e-10 relative residual, about 1e-12 m in each length), so
+    // the costs may differ by about sum_i |r_i / sigma| * 1e-12 m / sigma, about 3e-8 here.
+    assert!((e.cost - cost_of(e.forces[0])).abs() < 1e-7 * (1.0 + e.cost));
     assert!(e.cost < cost_of(scaled));
     // A loose cone changes nothing.
     let mut loose = estimator(&model, &[model.length], |s| s.max_force = Some(10.0));
