@@ -118,6 +118,12 @@ pub struct EstimatorSettings {
     /// observed direction's, or more). Checked at the start of every estimate
     /// (without a prior: an error) and at its end (with a prior: the status).
     pub observability_threshold: f64,
+    /// Gross misfit: when even the linearised best fit from a run's start leaves
+    /// `chi2` above this (default 1e6: one reading about 1000 sigma off, e.g. a 5 m
+    /// reading on a 43 mm piece, or a misplaced decimal point), the run does not
+    /// iterate (it would chase the reading to absurd forces until the time bound)
+    /// and the estimate is [`EstimateStatus::Misfit`] with `converged == false`.
+    pub gross_misfit_chi2: f64,
     /// Settings of the inner forward solves.
     pub forward: SolveOptions,
 }
@@ -139,6 +145,7 @@ impl Default for EstimatorSettings {
             gradient_tolerance: 1e-3,
             misfit_p_value: 1e-6,
             observability_threshold: 1e-8,
+            gross_misfit_chi2: 1e6,
             forward: SolveOptions::default(),
         }
     }
@@ -377,6 +384,12 @@ impl Estimator {
                 format!("must lie in [0, 1), got {}", settings.observability_threshold),
             ));
         }
+        if !(settings.gross_misfit_chi2 > 0.0) {
+            return Err(Error::arg(
+                "gross_misfit_chi2",
+                format!("must be a positive number (or infinity), got {}", settings.gross_misfit_chi2),
+            ));
+        }
         if settings.max_iterations == 0 {
             return Err(Error::arg("max_iterations", "must be >= 1, got 0"));
         }
@@ -469,6 +482,7 @@ impl Estimator {
         p: &[f64],
         ya: &[f64],
         warm: bool,
+        trial: bool,
         loads: &mut Vec<PointLoad>,
         act: &mut Vec<f64>,
     ) -> Result<SolveReport> {
@@ -486,6 +500,10 @@ impl Estimator {
         }
         let input = StaticsInput { actuation: act, loads, gravity: self.model.gravity };
         let mut opts = self.settings.forward;
+        // A trial step whose forward solve does not converge directly from the current
+        // state is rejected (the damping grows and the step shrinks): no load
+        // continuation for trials, which would spend the time budget on a rejected step.
+        opts.continuation &= !trial;
         let remaining = self.remaining_s();
         if remaining <= 0.0 {
             return Err(Error::NotConverged(Box::new(crate::error::ConvergenceFailure {
@@ -827,7 +845,7 @@ impl Estimator {
             }
             None => false,
         };
-        let mut report = self.forward_solve(&p, actuator_lengths, warm, &mut loads, &mut act)?;
+        let mut report = self.forward_solve(&p, actuator_lengths, warm, false, &mut loads, &mut act)?;
         self.update_bases();
         if self.settings.force_model == ForceModel::Orthogonal && warm {
             if let Some(s) = start {
@@ -835,7 +853,7 @@ impl Estimator {
                     p[2 * k] = s.forces[k].dot(&self.bases[k][0]);
                     p[2 * k + 1] = s.forces[k].dot(&self.bases[k][1]);
                 }
-                report = self.forward_solve(&p, actuator_lengths, true, &mut loads, &mut act)?;
+                report = self.forward_solve(&p, actuator_lengths, true, false, &mut loads, &mut act)?;
             }
         }
         let mut r = Vec::new();
@@ -872,9 +890,10 @@ impl Estimator {
         let mut stale_ok = allow_stale;
         let mut z_backup = vec![0.0; self.ws.z.len()];
         let time_limit = |s: &Self| format!("time limit max_time_s = {} s reached", s.settings.max_time_s);
-        // A cost that is not finite (a reading like 1e300 m) cannot be minimised: no
-        // iteration, status misfit, never converged.
-        while cost.is_finite() {
+        // A cost that is not finite (a reading like 1e300 m) cannot be minimised, a
+        // gross misfit is not worth chasing: no iteration, status misfit, not converged.
+        let gross = cost.is_finite() && linearised_min_chi2(&g, &r) > self.settings.gross_misfit_chi2;
+        while cost.is_finite() && !gross {
             if self.remaining_s() <= 0.0 {
                 stop = Some(time_limit(self));
                 break;
@@ -925,7 +944,7 @@ impl Estimator {
                 };
                 let p_trial: Vec<f64> = p.iter().zip(dp.iter()).map(|(a, b)| a + b).collect();
                 z_backup.copy_from_slice(&self.ws.z);
-                let trial = self.forward_solve(&p_trial, actuator_lengths, true, &mut loads, &mut act);
+                let trial = self.forward_solve(&p_trial, actuator_lengths, true, true, &mut loads, &mut act);
                 let ok = match trial {
                     Ok(rep) => {
                         let mut rt = Vec::new();
@@ -976,7 +995,7 @@ impl Estimator {
                     stop = Some("no trial step's forward solve converged".into());
                     break;
                 }
-                match self.forward_solve(&p, actuator_lengths, true, &mut loads, &mut act) {
+                match self.forward_solve(&p, actuator_lengths, true, false, &mut loads, &mut act) {
                     Ok(rep) => report = rep,
                     Err(e) => {
                         stop = Some(format!("forward solve at the current iterate failed: {e}"));
@@ -995,7 +1014,7 @@ impl Estimator {
                     p[2 * k] = f.dot(&self.bases[k][0]);
                     p[2 * k + 1] = f.dot(&self.bases[k][1]);
                 }
-                report = self.forward_solve(&p, actuator_lengths, true, &mut loads, &mut act)?;
+                report = self.forward_solve(&p, actuator_lengths, true, false, &mut loads, &mut act)?;
                 cost = self.residuals(&p, sensor_lengths, &mut r);
                 exact = false;
             }
@@ -1140,7 +1159,8 @@ impl Estimator {
 
     /// The status of a run (before `NotConverged`, which the caller sets).
     fn classify(&self, e: &Estimate) -> EstimateStatus {
-        if !e.cost.is_finite() || e.p_value < self.settings.misfit_p_value {
+        // Not converged without a stop reason: a cost that is not finite or a gross misfit.
+        if !e.converged || !e.cost.is_finite() || e.p_value < self.settings.misfit_p_value {
             return EstimateStatus::Misfit;
         }
         if !e.unobservable_directions.is_empty() {
@@ -1292,6 +1312,13 @@ impl Estimator {
             jacobian_fresh: true,
         })
     }
+}
+
+/// `|r - G x|^2` minimised over `x`: the chi-square left by the linearised best fit.
+fn linearised_min_chi2(g: &DMatrix<f64>, r: &[f64]) -> f64 {
+    let rv = DVector::from_column_slice(r);
+    let x = g.clone().svd(true, true).solve(&rv, 1e-12).unwrap_or_else(|_| DVector::zeros(g.ncols()));
+    (rv - g * x).norm_squared()
 }
 
 /// `P(X >= chi2)` for `X` chi-square with `dof` degrees of freedom: the regularised
