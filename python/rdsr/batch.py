@@ -17,7 +17,13 @@ ones), per force point ``p`` (``tip`` or the arc length in m):
 - ``sxl_p, syl_p, szl_p``: posterior standard deviation along the local axes, N;
 
 then ``tip_x, tip_y, tip_z`` (m, global), ``converged`` (1/0), ``iterations``,
-``cost`` and, in CSV only, ``status`` (``ok`` or the reason).
+``cost``, ``p_value`` (chi-square p-value of the fit) and ``status_code`` (the
+index of the status in :data:`STATUSES`); in CSV also ``status`` (one of
+:data:`STATUSES`) and ``detail`` (missing or worst sensors, the error message,
+corrupt cells). ``status`` is ``ok`` only when the row's estimate is ``ok``
+(:attr:`rdsr.Estimate.status`); a row without an estimate is ``not_estimated``
+(missing actuator values, no sensor value) or ``error`` (bad input, unobservable
+force directions), one that reached no verified minimum ``not_converged``.
 """
 
 from __future__ import annotations
@@ -28,12 +34,13 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rdsr._core import ConvergenceError
 from rdsr.calibration import Calibration
 from rdsr.estimation import Estimator, Tracker
 from rdsr.logs import LogData, McapLogWriter, read_log
@@ -41,7 +48,19 @@ from rdsr.model import Model
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["BatchSummary", "estimate_log", "output_fields", "point_label"]
+__all__ = ["STATUSES", "BatchSummary", "estimate_log", "output_fields", "point_label"]
+
+#: Row statuses: the estimate's own (:attr:`rdsr.Estimate.status`) and two for rows
+#: without an estimate. ``status_code`` is the index in this tuple.
+STATUSES = (
+    "ok",
+    "misfit",
+    "unobservable",
+    "bound_active",
+    "not_converged",
+    "not_estimated",
+    "error",
+)
 
 
 def point_label(at: float | str, model: Model) -> str:
@@ -60,7 +79,17 @@ def output_fields(labels: Sequence[str]) -> list[str]:
         fields += [f"fx_{p}", f"fy_{p}", f"fz_{p}"]
         fields += [f"fxl_{p}", f"fyl_{p}", f"fzl_{p}"]
         fields += [f"sxl_{p}", f"syl_{p}", f"szl_{p}"]
-    return [*fields, "tip_x", "tip_y", "tip_z", "converged", "iterations", "cost"]
+    return [
+        *fields,
+        "tip_x",
+        "tip_y",
+        "tip_z",
+        "converged",
+        "iterations",
+        "cost",
+        "p_value",
+        "status_code",
+    ]
 
 
 @dataclass(frozen=True)
@@ -69,12 +98,14 @@ class BatchSummary:
 
     Attributes:
         rows: input rows = output rows.
-        failures: rows without an estimate (missing actuator values, failed solves).
+        failures: rows without a converged estimate (``not_estimated``, ``error``,
+            ``not_converged``).
         seconds: wall time of the whole run, s.
         rows_per_second: ``rows / seconds``.
-        force_rmse: RMS of the force error over rows with truth and estimate, N
-            (all points and components), or ``None`` without truth columns.
+        force_rmse: RMS of the force error over ``ok`` rows with truth, N (all
+            points and components), or ``None`` without truth columns.
         truth_rows: rows that entered ``force_rmse``.
+        status_counts: rows per status (every entry of :data:`STATUSES`).
     """
 
     rows: int
@@ -83,12 +114,15 @@ class BatchSummary:
     rows_per_second: float
     force_rmse: float | None
     truth_rows: int
+    status_counts: dict[str, int] = field(default_factory=dict)
 
     def __str__(self) -> str:
         rmse = "n/a (no truth columns)" if self.force_rmse is None else f"{self.force_rmse:.4f} N"
+        counts = ", ".join(f"{k} {self.status_counts.get(k, 0)}" for k in STATUSES)
         return (
             f"rows {self.rows}, failures {self.failures}, {self.seconds:.2f} s "
             f"({self.rows_per_second:.0f} rows/s), force RMSE {rmse} over {self.truth_rows} rows"
+            f"; status: {counts}"
         )
 
 
@@ -103,16 +137,17 @@ class _Output:
         else:
             self._f = open(path, "w", newline="")  # noqa: SIM115 (closed in close())
             self._w = csv.writer(self._f)
-            self._w.writerow(["t", *fields, "status"])
+            self._w.writerow(["t", *fields, "status", "detail"])
 
-    def write(self, chunk: LogData, rows: list[tuple[float, dict[str, float], str]]) -> None:
+    def write(self, chunk: LogData, rows: list[tuple[float, dict[str, float], str, str]]) -> None:
         if self.mcap:
             self._w.write(chunk)
-            for t, values, _ in rows:
+            for t, values, _, _ in rows:
                 self._w.write_estimate(t, values)
         else:
-            for t, values, status in rows:
-                self._w.writerow([repr(t), *(repr(float(values[f])) for f in self.fields), status])
+            for t, values, status, detail in rows:
+                row = [repr(t), *(repr(float(values[f])) for f in self.fields), status, detail]
+                self._w.writerow(row)
 
     def close(self) -> None:
         if self.mcap:
@@ -176,6 +211,7 @@ def estimate_log(
         return trackers[missing]
 
     rows = failures = truth_rows = 0
+    counts = dict.fromkeys(STATUSES, 0)
     sq_err = 0.0
     n_err = 0
     lenient = {"bad_cells": "nan"} if os.fspath(log).endswith(".csv") else {}
@@ -191,7 +227,7 @@ def estimate_log(
             ya_all = chunk.actuator_length_changes(model)
             ys_all = chunk.sensor_length_changes(calibration)
             truth = _truth(chunk, labels)
-            out_rows: list[tuple[float, dict[str, float], str]] = []
+            out_rows: list[tuple[float, dict[str, float], str, str]] = []
             for i in range(len(chunk)):
                 values = dict.fromkeys(fields, math.nan)
                 values["converged"] = 0.0
@@ -200,32 +236,45 @@ def estimate_log(
                 bad_a = [model.actuator_names[k] for k in np.flatnonzero(~np.isfinite(ya))]
                 missing = tuple(int(k) for k in np.flatnonzero(~np.isfinite(ys)))
                 corrupt = reader.bad_cells.get(row0 + i)
+                notes: list[str] = []
                 if bad_a:
-                    status = "not estimated: missing actuator values " + ",".join(bad_a)
+                    status = "not_estimated"
+                    notes.append("missing actuator values " + ",".join(bad_a))
                 elif len(missing) == len(ys):
-                    status = "not estimated: no sensor value"
+                    status = "not_estimated"
+                    notes.append("no sensor value")
                 else:
+                    if missing:
+                        names = ",".join(model.sensor_names[k] for k in missing)
+                        notes.append("without sensors " + names)
                     try:
                         e = tracker_for(missing).update(ya, np.where(np.isfinite(ys), ys, 0.0))
                         _fill(values, e, labels)
-                        status = (
-                            "ok"
-                            if not missing
-                            else "ok without sensors "
-                            + ",".join(model.sensor_names[k] for k in missing)
-                        )
+                        status = e.status
+                        if status != "ok":
+                            notes.append(_explain(e))
+                    except ConvergenceError as err:
+                        status = "not_converged"
+                        e = getattr(err, "estimate", None)
+                        if e is not None:
+                            _fill(values, e, labels)
+                        notes.append(f"{type(err).__name__}: {err}")
                     except (ValueError, RuntimeError) as err:
-                        status = f"failed: {type(err).__name__}: {err}".replace("\n", " ")
+                        status = "error"
+                        notes.append(f"{type(err).__name__}: {err}")
                 if corrupt:
-                    status += " [corrupt row: " + "; ".join(corrupt) + "]"
-                if not status.startswith("ok"):
+                    notes.append("corrupt row: " + "; ".join(corrupt))
+                counts[status] += 1
+                values["status_code"] = float(STATUSES.index(status))
+                if status in ("not_estimated", "error", "not_converged"):
                     failures += 1
-                elif truth is not None and np.all(np.isfinite(truth[i])):
+                elif status == "ok" and truth is not None and np.all(np.isfinite(truth[i])):
                     est = np.array([[values[f"f{c}_{p}"] for c in "xyz"] for p in labels])
                     sq_err += float(np.sum((est - truth[i]) ** 2))
                     n_err += est.size
                     truth_rows += 1
-                out_rows.append((float(chunk.t[i]), values, status))
+                detail = "; ".join(notes).replace("\n", " ")
+                out_rows.append((float(chunk.t[i]), values, status, detail))
             output.write(chunk, out_rows)
             rows += len(chunk)
             row0 += len(chunk)
@@ -241,7 +290,7 @@ def estimate_log(
     seconds = time.perf_counter() - t0
     rmse = math.sqrt(sq_err / n_err) if n_err else None
     rate = rows / seconds if seconds > 0 else 0.0
-    return BatchSummary(rows, failures, seconds, rate, rmse, truth_rows)
+    return BatchSummary(rows, failures, seconds, rate, rmse, truth_rows, counts)
 
 
 def _truth(chunk: LogData, labels: list[str]) -> NDArray[np.float64] | None:
@@ -255,6 +304,19 @@ def _truth(chunk: LogData, labels: list[str]) -> NDArray[np.float64] | None:
     return np.asarray(chunk.forces)[:, idx, :]
 
 
+def _explain(e: Any) -> str:
+    """Why an estimate is not ``ok``, for the ``detail`` column."""
+    if e.status == "misfit":
+        worst = ", ".join(
+            f"{n} ({e.normalized_residuals[k]:.3g} sigma)"
+            for n, k in zip(e.worst_sensor_names, e.worst_sensors)
+        )
+        return f"misfit: chi2 {e.chi2:.4g} on {e.degrees_of_freedom} dof, worst sensors {worst}"
+    if e.status == "unobservable":
+        return f"{len(e.unobservable_directions)} force direction(s) from the prior only"
+    return str(e.status)
+
+
 def _fill(values: dict[str, float], e: Any, labels: list[str]) -> None:
     for k, p in enumerate(labels):
         for c, axis in enumerate("xyz"):
@@ -266,6 +328,7 @@ def _fill(values: dict[str, float], e: Any, labels: list[str]) -> None:
     values["converged"] = 1.0 if e.converged else 0.0
     values["iterations"] = float(e.iterations)
     values["cost"] = float(e.cost)
+    values["p_value"] = float(e.p_value)
 
 
 def print_progress(total: int | None = None) -> Callable[[int, int], None]:

@@ -892,7 +892,10 @@ impl Estimator {
         let time_limit = |s: &Self| format!("time limit max_time_s = {} s reached", s.settings.max_time_s);
         // A cost that is not finite (a reading like 1e300 m) cannot be minimised, a
         // gross misfit is not worth chasing: no iteration, status misfit, not converged.
-        let gross = cost.is_finite() && linearised_min_chi2(&g, &r) > self.settings.gross_misfit_chi2;
+        // Checked again at every exact Jacobian: a linearisation far from the data may
+        // promise a good fit the next iterate does not deliver.
+        let gross_misfit = |s: &Self, g: &DMatrix<f64>, r: &[f64]| linearised_min_chi2(g, r) > s.settings.gross_misfit_chi2;
+        let mut gross = cost.is_finite() && gross_misfit(self, &g, &r);
         while cost.is_finite() && !gross {
             if self.remaining_s() <= 0.0 {
                 stop = Some(time_limit(self));
@@ -1042,6 +1045,7 @@ impl Estimator {
             g = self.reduced_jacobian(&loads, &act)?;
             fresh = true;
             exact = true;
+            gross = gross_misfit(self, &g, &r);
         }
         if converged && self.settings.force_prior_sigma.is_none() {
             let dirs = self.unobservable_directions(&g);
