@@ -250,7 +250,31 @@ class Sensitivity:
 
 @final
 class Estimate:
-    """The result of one estimation (always converged: a failure raises)."""
+    """The result of one estimation, with its status (check ``status`` first)."""
+
+    @property
+    def status(self) -> str:
+        """"ok", "misfit", "unobservable", "bound_active" or "not_converged"."""
+    @property
+    def chi2(self) -> float: ...
+    @property
+    def degrees_of_freedom(self) -> int: ...
+    @property
+    def p_value(self) -> float: ...
+    @property
+    def normalized_residuals(self) -> NDArray[np.float64]: ...
+    @property
+    def worst_sensors(self) -> list[int]: ...
+    @property
+    def worst_sensor_names(self) -> list[str]: ...
+    @property
+    def unobservable_directions(self) -> NDArray[np.float64]:
+        """Shape (m, k, 3), unit directions over all force points, global."""
+    @property
+    def optimality(self) -> float: ...
+    @property
+    def start(self) -> str:
+        """"warm", "zero_force" or "previous"."""
 
     @property
     def forces(self) -> NDArray[np.float64]:
@@ -325,6 +349,8 @@ class Estimator:
         actuator_force_limits: tuple[float, float] | None = None,
         max_iterations: int | None = None,
         max_time_s: float | None = None,
+        misfit_p_value: float | None = None,
+        observability_threshold: float | None = None,
     ) -> None:
         """force_points: arc lengths, m; sigmas in m (sensors, actuators) and N (prior);
         max_force (|f| bound per point) and actuator_force_limits ((min, max)) in N."""

@@ -119,7 +119,17 @@ class Estimator:
         actuator_force_limits: ``(min, max)`` box on every actuator force, N,
             tension positive (a pushing rod is negative); ``None`` = unbounded.
         max_iterations: outer iterations (core default 40).
-        max_time_s: wall-time cap of each inner forward solve, s (core default 2).
+        max_time_s: wall-time bound of each whole estimate, s (core default 0.5);
+            the inner forward solves get the time left. Over it:
+            :class:`rdsr.ConvergenceError` with the unconverged ``estimate``.
+        misfit_p_value: chi-square p-value below which an estimate's fit is
+            ``"misfit"`` (core default 1e-6; 0 = off).
+        observability_threshold: relative information below which a force
+            direction counts as unobservable (core default 1e-8).
+
+    Every returned :class:`rdsr.Estimate` carries ``status`` (``"ok"``,
+    ``"misfit"``, ``"unobservable"``, ``"bound_active"``): read it before
+    trusting the numbers.
 
     Raises:
         ValueError: a malformed setting (the message names it), or a force
@@ -142,6 +152,8 @@ class Estimator:
         actuator_force_limits: tuple[float, float] | None = None,
         max_iterations: int | None = None,
         max_time_s: float | None = None,
+        misfit_p_value: float | None = None,
+        observability_threshold: float | None = None,
     ) -> None:
         core_model = _core_model(model)
         self._model = model if isinstance(model, Model) else Model(core_model)
@@ -157,6 +169,8 @@ class Estimator:
             actuator_force_limits=_limits(actuator_force_limits),
             max_iterations=max_iterations,
             max_time_s=max_time_s,
+            misfit_p_value=misfit_p_value,
+            observability_threshold=observability_threshold,
         )
 
     def estimate(

@@ -367,7 +367,10 @@ impl Estimator {
             }
         }
         if !(settings.max_time_s.is_finite() && settings.max_time_s > 0.0) {
-            return Err(Error::arg("max_time_s", format!("must be a positive number of s, got {}", settings.max_time_s)));
+            return Err(Error::arg(
+                "max_time_s",
+                format!("must be a positive number of s, got {}", settings.max_time_s),
+            ));
         }
         if !(settings.gradient_tolerance.is_finite() && settings.gradient_tolerance > 0.0) {
             return Err(Error::arg(
@@ -384,7 +387,7 @@ impl Estimator {
                 format!("must lie in [0, 1), got {}", settings.observability_threshold),
             ));
         }
-        if !(settings.gross_misfit_chi2 > 0.0) {
+        if settings.gross_misfit_chi2.is_nan() || settings.gross_misfit_chi2 <= 0.0 {
             return Err(Error::arg(
                 "gross_misfit_chi2",
                 format!("must be a positive number (or infinity), got {}", settings.gross_misfit_chi2),
@@ -790,7 +793,7 @@ impl Estimator {
             candidates.push((None, StartPoint::ZeroForce));
         }
         if let Some(prev) = &self.previous {
-            if start.is_none_or(|s| s.parameters != prev.parameters) {
+            if start.map_or(true, |s| s.parameters != prev.parameters) {
                 candidates.push((Some(prev.clone()), StartPoint::Previous));
             }
         }
@@ -894,7 +897,8 @@ impl Estimator {
         // gross misfit is not worth chasing: no iteration, status misfit, not converged.
         // Checked again at every exact Jacobian: a linearisation far from the data may
         // promise a good fit the next iterate does not deliver.
-        let gross_misfit = |s: &Self, g: &DMatrix<f64>, r: &[f64]| linearised_min_chi2(g, r) > s.settings.gross_misfit_chi2;
+        let gross_misfit =
+            |s: &Self, g: &DMatrix<f64>, r: &[f64]| linearised_min_chi2(g, r) > s.settings.gross_misfit_chi2;
         let mut gross = cost.is_finite() && gross_misfit(self, &g, &r);
         while cost.is_finite() && !gross {
             if self.remaining_s() <= 0.0 {
@@ -957,8 +961,7 @@ impl Estimator {
                         if ct.is_finite() && ct < cost {
                             let pn = p.iter().map(|v| v * v).sum::<f64>().sqrt();
                             let step = dp.norm();
-                            claimed =
-                                step <= self.settings.step_tolerance * (1.0 + pn) || (cost - ct) <= 1e-12 * cost;
+                            claimed = step <= self.settings.step_tolerance * (1.0 + pn) || (cost - ct) <= 1e-12 * cost;
                             p = p_trial;
                             r = rt;
                             cost = ct;
@@ -1114,7 +1117,9 @@ impl Estimator {
             }
             let v = eig.eigenvectors.column(i);
             let mut dir: Vec<Vector3<f64>> = (0..k)
-                .map(|kk| self.force_basis(kk).iter().enumerate().fold(Vector3::zeros(), |a, (c, e)| a + e * v[d * kk + c]))
+                .map(|kk| {
+                    self.force_basis(kk).iter().enumerate().fold(Vector3::zeros(), |a, (c, e)| a + e * v[d * kk + c])
+                })
                 .collect();
             let n = dir.iter().map(|x| x.norm_squared()).sum::<f64>().sqrt();
             if n > 0.0 {

@@ -22,10 +22,8 @@ fn paper() -> Model {
 fn six_strains() -> Model {
     let line = "strain = { bend_y = 3, bend_z = 3, elongation = 0 }";
     assert_eq!(PAPER.matches(line).count(), 2);
-    let text = PAPER.replace(
-        line,
-        "strain = { torsion = 2, bend_y = 3, bend_z = 3, elongation = 2, shear_y = 2, shear_z = 2 }",
-    );
+    let text = PAPER
+        .replace(line, "strain = { torsion = 2, bend_y = 3, bend_z = 3, elongation = 2, shear_y = 2, shear_z = 2 }");
     let m = Model::from_toml_str(&text).unwrap();
     assert_eq!(m.n_dof, 40);
     m
@@ -78,7 +76,12 @@ fn misfit_cases(model: &Model, name: &str) {
     let mut tracker = Tracker::new(estimator(model, |_| {}));
     let good = tracker.update(&truth.actuator_lengths, &truth.sensor_lengths).unwrap();
     assert_eq!(good.status, EstimateStatus::Ok, "{name}");
-    assert!(good.p_value > 0.5 && good.degrees_of_freedom == 15, "{name}: {} {}", good.p_value, good.degrees_of_freedom);
+    assert!(
+        good.p_value > 0.5 && good.degrees_of_freedom == 15,
+        "{name}: {} {}",
+        good.p_value,
+        good.degrees_of_freedom
+    );
     // A 5 m reading on a 43 mm sensor piece: a verified minimum, but implausible.
     let mut ys = truth.sensor_lengths.clone();
     ys[4] = 5.0;
@@ -220,7 +223,12 @@ fn a_failed_warm_start_restarts_from_zero_force() {
     let n = cold.iterations;
     let mut est = estimator(&model, |s| s.max_iterations = n);
     let e = est.estimate(&truth.actuator_lengths, &truth.sensor_lengths, Some(&start)).unwrap();
-    println!("max_iterations {n}: start {:?}, status {:?}, error {:.2e} N", e.start, e.status, (e.forces[0] - f).norm());
+    println!(
+        "max_iterations {n}: start {:?}, status {:?}, error {:.2e} N",
+        e.start,
+        e.status,
+        (e.forces[0] - f).norm()
+    );
     assert_eq!(e.start, StartPoint::ZeroForce);
     assert_eq!(e.status, EstimateStatus::Ok);
     assert!((e.forces[0] - f).norm() < 1e-6);

@@ -119,8 +119,9 @@ fn finish(
     };
     let residual_norm = (2.0 * estimate.cost).sqrt();
     let elapsed_s = estimate.elapsed_s;
-    let message =
-        format!("solver did not converge: estimator: {reason} (weighted residual norm {residual_norm:.3e}, {elapsed_s:.3} s)");
+    let message = format!(
+        "solver did not converge: estimator: {reason} (weighted residual norm {residual_norm:.3e}, {elapsed_s:.3} s)"
+    );
     let err = ConvergenceError::new_err(message);
     let v = err.value(py);
     let _ = v.setattr("reason", format!("estimator: {reason}"));
