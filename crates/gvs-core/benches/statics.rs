@@ -39,8 +39,12 @@ fn bench(c: &mut Criterion) {
     });
     // The same solves without the stable-branch policy (no turn bound, unstable
     // accepted, no continuation): the cost of that policy, measured side by side.
-    let plain =
-        SolveOptions { max_section_turn: f64::INFINITY, accept_unstable: true, continuation: false, ..Default::default() };
+    let plain = SolveOptions {
+        max_section_turn: f64::INFINITY,
+        accept_unstable: true,
+        continuation: false,
+        ..Default::default()
+    };
     c.bench_function("cold_solve_3N_tip_plain_newton", |b| {
         b.iter(|| solve_statics(&model, &mut ws, black_box(&input), false, &plain).unwrap())
     });

@@ -37,8 +37,12 @@ fn main() {
         "basis: {strain}; {intervals} intervals per module; {} DOF; {cases} cases; reference ramp of {ramp_steps} steps",
         model.n_dof
     );
-    let plain =
-        SolveOptions { max_section_turn: f64::INFINITY, continuation: false, accept_unstable: true, ..Default::default() };
+    let plain = SolveOptions {
+        max_section_turn: f64::INFINITY,
+        continuation: false,
+        accept_unstable: true,
+        ..Default::default()
+    };
     let mut seed = 7u64;
     let mut rnd = move || {
         seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -91,7 +95,7 @@ fn main() {
             (_, None) => ramp_failed += 1,
             (got, reference) => {
                 wrong += 1;
-                    println!(
+                println!(
                     "  disagreement: rods {rods:.4?}, loads {:?}: solve {:?}, ramp end stable {:?}",
                     loads.iter().map(|l| (l.point.x, l.force.as_slice().to_vec())).collect::<Vec<_>>(),
                     got.map(|r| (r.stable, r.continuation_steps)).map_err(|e| e.to_string()),
