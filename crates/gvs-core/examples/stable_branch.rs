@@ -1,5 +1,5 @@
 //! The stable-branch campaign: on the paper robot with a rich strain basis,
-//! seeded random rod configurations (inside the paper's range) with random tip
+//! configurations S1..S7 with 2 N tip forces, then seeded random rod configurations (inside the paper's range) with random tip
 //! and mid-body forces up to 3 N, each solved directly (the default solver)
 //! and by a 20-step ramp of plain warm-started Newton solves from the straight
 //! arm. Prints how often they agree (tip within 1e-7 m), how often the solver
@@ -51,13 +51,45 @@ fn main() {
     let (mut agreed, mut refused, mut ramp_failed, mut wrong, mut unstable_returned) = (0, 0, 0, 0, 0);
     let mut worst = 0.0f64;
     let t0 = std::time::Instant::now();
-    for _ in 0..cases {
-        let rods: Vec<f64> = (0..6).map(|k| if k < 3 { 0.14 + 0.04 * rnd() } else { 0.26 + 0.09 * rnd() }).collect();
+    // First the configurations S1..S7 with no load and 2 N along +-y, +-z of
+    // the global frame at the tip, then `cases` seeded random cases.
+    const S: [[f64; 6]; 7] = [
+        [0.15, 0.16, 0.16, 0.29, 0.32, 0.29],
+        [0.15, 0.145, 0.145, 0.31, 0.32, 0.31],
+        [0.145, 0.17, 0.14, 0.315, 0.325, 0.31],
+        [0.146, 0.144, 0.144, 0.269, 0.273, 0.269],
+        [0.145, 0.16, 0.16, 0.33, 0.295, 0.33],
+        [0.16, 0.16, 0.16, 0.32, 0.32, 0.32],
+        [0.15, 0.163, 0.163, 0.319, 0.313, 0.319],
+    ];
+    let fixed: Vec<(Vec<f64>, Vector3<f64>)> = S
+        .iter()
+        .flat_map(|r| {
+            [Vector3::zeros(), Vector3::y() * 2.0, -Vector3::y() * 2.0, Vector3::z() * 2.0, -Vector3::z() * 2.0]
+                .into_iter()
+                .map(|f| (r.to_vec(), f))
+        })
+        .collect();
+    let n_fixed = fixed.len();
+    for case in 0..n_fixed + cases {
+        let (rods, loads) = if case < n_fixed {
+            let (r, f) = &fixed[case];
+            (r.clone(), vec![PointLoad::at(&model, model.length, *f, Vector3::zeros()).unwrap()])
+        } else {
+            let rods: Vec<f64> =
+                (0..6).map(|k| if k < 3 { 0.14 + 0.04 * rnd() } else { 0.26 + 0.09 * rnd() }).collect();
+            let mut loads = Vec::new();
+            for x in [model.length, 0.5 * model.length] {
+                let d = Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize();
+                loads.push(PointLoad::at(&model, x, d * (3.0 * rnd()), Vector3::zeros()).unwrap());
+            }
+            (rods, loads)
+        };
         let act = model.actuation_from_rod_lengths(&rods).unwrap();
-        let mut loads = Vec::new();
-        for x in [model.length, 0.5 * model.length] {
-            let d = Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize();
-            loads.push(PointLoad::at(&model, x, d * (3.0 * rnd()), Vector3::zeros()).unwrap());
+        if case == n_fixed {
+            println!(
+                "S1..S7 x 5 loads: agree {agreed}, refused {refused}, ramp failed {ramp_failed}, disagree {wrong}, unstable returned {unstable_returned}"
+            );
         }
         // Reference ramp.
         let mut wr = Workspace::new(&model);
