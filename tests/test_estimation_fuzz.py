@@ -65,7 +65,7 @@ def test_fuzzed_inputs_give_a_status_or_a_typed_error() -> None:
         except (ValueError, rdsr.ConvergenceError):
             counts["typed error"] += 1
             continue
-        except Exception:  # noqa: BLE001 (counted: the test asserts there are none)
+        except Exception:
             counts["crash"] += 1
             continue
         finally:
