@@ -254,7 +254,7 @@ class Estimate:
 
     @property
     def status(self) -> str:
-        """"ok", "misfit", "unobservable", "bound_active" or "not_converged"."""
+        """ "ok", "misfit", "unobservable", "bound_active" or "not_converged"."""
     @property
     def chi2(self) -> float: ...
     @property
@@ -274,7 +274,7 @@ class Estimate:
     def optimality(self) -> float: ...
     @property
     def start(self) -> str:
-        """"warm", "zero_force" or "previous"."""
+        """ "warm", "zero_force" or "previous"."""
 
     @property
     def forces(self) -> NDArray[np.float64]:
