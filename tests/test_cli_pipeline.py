@@ -63,6 +63,8 @@ def test_estimate_command_writes_every_row(tmp_path: Path) -> None:
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 6
+    assert "status: ok 6" in proc.stdout
+    assert [r["status"] for r in rows] == ["ok"] * 6
     est = np.array([[float(r[f"f{c}_tip"]) for c in "xyz"] for r in rows])
     assert np.max(np.abs(est - data.forces[:, 0])) < 1e-5
     missing = _run("estimate", "--log", str(tmp_path / "nope.csv"), "--out", str(out))

@@ -93,6 +93,19 @@ pub(crate) fn map_error(py: Python<'_>, e: CoreError) -> PyErr {
             let _ = v.setattr("u", PyArray1::from_vec(py, f.u));
             err
         }
+        CoreError::EstimateNotConverged { reason, estimate } => {
+            // The estimation bindings attach the estimate as a Python object; a
+            // path that reaches here still raises ConvergenceError with diagnostics.
+            let err = ConvergenceError::new_err(message);
+            let v = err.value(py);
+            let _ = v.setattr("reason", reason);
+            let _ = v.setattr("iterations", estimate.iterations);
+            let _ = v.setattr("residual_norm", f64::NAN);
+            let _ = v.setattr("elapsed_s", estimate.elapsed_s);
+            let _ = v.setattr("q", PyArray1::from_vec(py, estimate.q.clone()));
+            let _ = v.setattr("u", PyArray1::from_vec(py, estimate.u.clone()));
+            err
+        }
         // `Error` is non-exhaustive: a future variant is still a Python error.
         _ => PyRuntimeError::new_err(message),
     }
