@@ -8,11 +8,14 @@
 //! its start*:
 //! - stable: the tangent stiffness is positive definite on the null space of
 //!   the length constraints ([`crate::stability`]), tested on the exact tangent
-//!   at the solution, or carried over from the factorised tangent of a nearby
-//!   iterate when the a-posteriori contraction factor
-//!   `theta = |J^-1 r(z_end)| / |last step|` (Deuflhard's monitor of
-//!   affine-covariant Newton methods) shows that the two tangents differ by
-//!   less than a quarter, so that no eigenvalue can have crossed zero between them;
+//!   at the solution, or carried over from the tangent of the same attempt's
+//!   last Newton iterate when that last step was small (below 1e-3 of the
+//!   state), its a-posteriori contraction factor `theta = |J^-1 r(z_end)| /
+//!   |last step|` (Deuflhard's monitor of affine-covariant Newton methods) is at
+//!   most a quarter and the smallest eigenvalue there has a margin (above 1e-6
+//!   of the largest). A warm start that converged by chord steps on an older
+//!   tangent is always tested on the tangent at its solution (which also serves
+//!   the next warm start's chord steps);
 //! - connected: no Newton step may turn any section of the arm by more than
 //!   [`SolveOptions::max_section_turn`]; a direct solve that does, or that ends
 //!   on an unstable equilibrium, is abandoned for a continuation in load and
@@ -521,6 +524,7 @@ fn assemble_jacobian(model: &Model, ws: &mut Workspace) {
     }
     ws.jac_stability = None;
     ws.jac_z.copy_from_slice(&ws.z);
+    ws.jac_ctx = ws.ctx;
 }
 
 /// Scaled norm of a step or correction in the unknowns: coordinates as they
@@ -583,7 +587,13 @@ fn verify(
         return Err("the solution is not finite");
     }
     let n = model.n_dof;
-    if ws.jacobian_factored && ws.last_step > 0.0 && ws.last_step.is_finite() {
+    // Carry-over only from the tangent of this attempt's last Newton iteration
+    // (same inputs), after a small final step: a tangent from an earlier solve
+    // or load fraction can miss an eigenvalue crossing in a direction the
+    // residual never excites (a symmetry-breaking mode), so it is not used.
+    let z_norm = scaled_norm(ws, n, &ws.z);
+    let small_step = ws.last_step > 0.0 && ws.last_step <= 1e-3 * z_norm.max(1.0);
+    if ws.jacobian_factored && ws.jac_ctx == ws.ctx && small_step {
         let (stable, lo, hi) = match ws.jac_stability {
             Some(s) => s,
             None => {
@@ -596,7 +606,7 @@ fn verify(
             ws.dz.copy_from_slice(&ws.residual);
             ws.lu.solve_in_place(&mut ws.dz);
             let theta = scaled_norm(ws, n, &ws.dz) / ws.last_step;
-            if theta <= 0.25 {
+            if theta <= 0.25 && lo > 1e-6 * hi {
                 return Ok((stable, lo, hi, true));
             }
         }
@@ -649,6 +659,7 @@ fn newton(
     initial: bool,
 ) -> Attempt {
     prepare(ws, input, lambda);
+    ws.ctx = ws.ctx.wrapping_add(1);
     let m = ws.z.len();
     let n = model.n_dof;
     let (mut merit, mut converged) = evaluate(model, ws, opts);

@@ -67,6 +67,10 @@ pub struct Workspace {
     pub(crate) max_step_turn: f64,
     /// Turn of the last measured step, rad.
     pub(crate) last_turn: f64,
+    /// Counter of Newton attempts (inputs and load fraction fixed within one),
+    /// and the attempt `jac` was assembled in.
+    pub(crate) ctx: u64,
+    pub(crate) jac_ctx: u64,
     /// The unknowns at which `jac` was assembled.
     pub(crate) jac_z: Vec<f64>,
     /// Stability of the Jacobian held in `jac` (None: not yet computed for it).
@@ -121,6 +125,8 @@ impl Workspace {
             last_step: 0.0,
             max_step_turn: 0.0,
             last_turn: 0.0,
+            ctx: 0,
+            jac_ctx: u64::MAX,
             jac_z: vec![f64::NAN; m],
             jac_stability: None,
             stability: StabilityBuffer::new(n, m - n),
