@@ -302,6 +302,10 @@ pub struct Estimator {
     /// The last estimate this estimator returned whose status feeds a warm start
     /// (a restart point when a fit is implausible).
     previous: Option<Estimate>,
+    /// Stability of the forward state of the last reduced Jacobian (its exact
+    /// tangent): (stable, smallest projected eigenvalue). The inner forward
+    /// solves skip their own test; the estimate is tested once, here.
+    last_stability: (bool, f64),
 }
 
 /// One run of the outer iteration from one start, before its status is set.
@@ -425,6 +429,7 @@ impl Estimator {
             du: DMatrix::zeros(0, 0),
             clock: None,
             previous: None,
+            last_stability: (true, f64::NAN),
         })
     }
 
@@ -503,6 +508,9 @@ impl Estimator {
         }
         let input = StaticsInput { actuation: act, loads, gravity: self.model.gravity };
         let mut opts = self.settings.forward;
+        // The stability of the estimated state is tested once on the exact
+        // tangent of its reduced Jacobian (`last_stability`), not in every trial.
+        opts.check_stability = false;
         // A trial step whose forward solve does not converge directly from the current
         // state is rejected (the damping grows and the step shrinks): no load
         // continuation for trials, which would spend the time budget on a rejected step.
@@ -560,6 +568,8 @@ impl Estimator {
         let n = model.n_dof;
         let input = StaticsInput { actuation: act, loads, gravity: model.gravity };
         evaluate_system(model, &mut self.ws, &input, true)?;
+        let (stable, lo, _) = crate::stability::projected_stiffness(&self.ws.jac, &mut self.ws.stability);
+        self.last_stability = (stable, lo);
         if !self.ws.lu.factor(&self.ws.jac) {
             return Err(Error::arg("actuator_lengths", "the forward problem is singular at this configuration"));
         }
@@ -1061,6 +1071,13 @@ impl Estimator {
         est.optimality = optimality;
         est.start = kind;
         est.status = self.classify(&est);
+        if converged && exact && stop.is_none() && !self.last_stability.0 {
+            stop = Some(format!(
+                "the estimated shape is an unstable equilibrium (smallest projected stiffness eigenvalue {:.3e}): \
+                 not a state the arm can hold",
+                self.last_stability.1
+            ));
+        }
         Ok(Run { est, stop, g, p, du: self.du.clone() })
     }
 

@@ -61,6 +61,11 @@ pub struct SolveOptions {
     /// instead of continuing or failing (default false; for studies of
     /// unstable branches only).
     pub accept_unstable: bool,
+    /// Test the stability of the solution (default true). `false` skips the
+    /// test (then [`SolveReport::stability_checked`] is false and `stable`
+    /// says nothing): only for callers that test the final state themselves,
+    /// as the estimator does on its exact reduced Jacobian.
+    pub check_stability: bool,
 }
 
 impl Default for SolveOptions {
@@ -75,6 +80,7 @@ impl Default for SolveOptions {
             chord_steps: 8,
             max_section_turn: 0.5,
             accept_unstable: false,
+            check_stability: true,
         }
     }
 }
@@ -119,6 +125,8 @@ pub struct SolveReport {
     pub stability_inherited: bool,
     /// Largest rotation of any section by one accepted step, rad.
     pub max_step_turn: f64,
+    /// Whether the stability was tested ([`SolveOptions::check_stability`]).
+    pub stability_checked: bool,
 }
 
 enum Attempt {
@@ -203,6 +211,10 @@ pub fn solve_statics(
     ws.max_step_turn = 0.0;
     ws.last_step = 0.0;
     let mut direct_failure = match newton(model, ws, input, 1.0, opts, &mut iterations, t0, true) {
+        Attempt::Converged if !opts.check_stability => match check_finite(ws) {
+            Ok(()) => return Ok(finish(model, ws, input, iterations, 0, t0, UNCHECKED)),
+            Err(reason) => reason,
+        },
         Attempt::Converged => match verify(model, ws, input, 1.0) {
             Ok(stab) if stab.0 || opts.accept_unstable => {
                 return Ok(finish(model, ws, input, iterations, 0, t0, stab));
@@ -290,13 +302,15 @@ fn continuation(
                     ws.last_turn = turn;
                     false
                 } else {
-                    let check = if target < 1.0 {
+                    let check = if !opts.check_stability {
+                        check_finite(ws).map(|()| UNCHECKED)
+                    } else if target < 1.0 {
                         verify_intermediate(model, ws, input, target)
                     } else {
                         verify(model, ws, input, target)
                     };
                     match check {
-                        Ok(stab) if stab.0 => {
+                        Ok(stab) if stab.0 || !opts.check_stability => {
                             last_stab = stab;
                             ws.max_step_turn = ws.max_step_turn.max(turn);
                             // Grow the step while the turn stays well inside the bound.
@@ -408,6 +422,7 @@ fn finish(
         max_projected_eigenvalue: stab.2,
         stability_inherited: stab.3,
         max_step_turn: ws.max_step_turn,
+        stability_checked: !stab.1.is_nan() || stab.0,
     }
 }
 
@@ -572,6 +587,18 @@ fn step_turn_ok(ws: &mut Workspace, opts: &SolveOptions) -> bool {
     true
 }
 
+/// The stability tuple of a solve that skipped the test.
+const UNCHECKED: (bool, f64, f64, bool) = (false, f64::NAN, f64::NAN, false);
+
+fn check_finite(ws: &Workspace) -> core::result::Result<(), &'static str> {
+    let nodes_finite =
+        ws.statics.chain.nodes.iter().all(|g| g.p.iter().all(|v| v.is_finite()) && g.r.iter().all(|v| v.is_finite()));
+    if !nodes_finite || ws.z.iter().any(|v| !v.is_finite()) {
+        return Err("the solution is not finite");
+    }
+    Ok(())
+}
+
 /// The stability of the converged state `ws.z` at load fraction `lambda`:
 /// `(stable, min eigenvalue, max |eigenvalue|, inherited)`, or why the state
 /// cannot be returned (not finite).
@@ -581,11 +608,7 @@ fn verify(
     input: &StaticsInput<'_>,
     lambda: f64,
 ) -> core::result::Result<(bool, f64, f64, bool), &'static str> {
-    let nodes_finite =
-        ws.statics.chain.nodes.iter().all(|g| g.p.iter().all(|v| v.is_finite()) && g.r.iter().all(|v| v.is_finite()));
-    if !nodes_finite || ws.z.iter().any(|v| !v.is_finite()) {
-        return Err("the solution is not finite");
-    }
+    check_finite(ws)?;
     let n = model.n_dof;
     // Carry-over only from the tangent of this attempt's last Newton iteration
     // (same inputs), after a small final step: a tangent from an earlier solve
