@@ -1,6 +1,9 @@
 //! Shared test helpers.
 #![allow(dead_code)]
 
+pub mod gauss;
+pub use gauss::golub_welsch;
+
 use gvs_core::kinematics::{forward, frame_at, ChainBuffer, PointLoad};
 use gvs_core::{solve_statics, Model, SolveOptions, StaticsInput, Workspace};
 use nalgebra::Vector3;
