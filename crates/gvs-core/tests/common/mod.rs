@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod gauss;
+#[allow(unused_imports)]
 pub use gauss::golub_welsch;
 
 use gvs_core::kinematics::{forward, frame_at, ChainBuffer, PointLoad};
