@@ -1,6 +1,7 @@
 //! Shared test helpers.
 #![allow(dead_code)]
 
+pub mod cosserat;
 pub mod gauss;
 #[allow(unused_imports)]
 pub use gauss::golub_welsch;
