@@ -15,31 +15,8 @@ import pytest
 
 import rdsr
 from rdsr.batch import estimate_log
-from rdsr.calibration import Calibration
-from rdsr.logs import LogData, LogSchema, read_mcap_estimates, write_csv, write_mcap
-
-S7 = np.array([0.15, 0.163, 0.163, 0.319, 0.313, 0.319])
-
-
-def _synthetic(model: rdsr.Model, n: int) -> tuple[LogData, Calibration]:
-    cal = Calibration.from_model(model, r0=100.0)
-    rods = np.empty((n, 6))
-    res = np.empty((n, 18))
-    forces = np.empty((n, 1, 3))
-    start = None
-    for i in range(n):
-        rods[i] = S7 + 2e-4 * np.sin(0.3 * i) * np.array([1, -1, 0, 0.5, 0, -0.5])
-        f = np.array([0.3, -0.8 + 0.05 * i, 1.0])
-        sol = model.solve(
-            model.actuation_from_rod_lengths(rods[i]),
-            loads=[rdsr.PointForce("tip", f)],
-            start=start,
-        )
-        start = sol
-        res[i] = cal.inverse(sol.sensor_lengths)
-        forces[i, 0] = f
-    schema = LogSchema.from_robot(model, "absolute", "resistance", force_points=("tip",))
-    return LogData(schema, np.arange(n) * 0.01, rods, res, forces), cal
+from rdsr.logs import read_mcap_estimates, write_csv, write_mcap
+from synthetic_logs import synthetic_log
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -49,7 +26,7 @@ def _rows(path: Path) -> list[dict[str, str]]:
 
 def test_batch_recovers_the_simulated_forces(tmp_path: Path) -> None:
     model = rdsr.Model.paper()
-    data, cal = _synthetic(model, 12)
+    data, cal = synthetic_log(model, 12)
     log = tmp_path / "log.csv"
     write_csv(log, data)
     out = tmp_path / "est.csv"
@@ -75,7 +52,7 @@ def test_batch_recovers_the_simulated_forces(tmp_path: Path) -> None:
 
 def test_nan_missing_and_corrupt_rows_are_kept_with_their_status(tmp_path: Path) -> None:
     model = rdsr.Model.paper()
-    data, cal = _synthetic(model, 12)
+    data, cal = synthetic_log(model, 12)
     log = tmp_path / "log.csv"
     write_csv(log, data)
     lines = log.read_text().splitlines()

@@ -8,11 +8,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from tests.test_batch import _synthetic
 
 import rdsr
 from rdsr.calibration import Calibration
 from rdsr.logs import write_csv
+from synthetic_logs import synthetic_log
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -51,7 +51,7 @@ def test_calibrate_recovers_the_table(tmp_path: Path) -> None:
 
 def test_estimate_command_writes_every_row(tmp_path: Path) -> None:
     model = rdsr.Model.paper()
-    data, cal = _synthetic(model, 6)
+    data, cal = synthetic_log(model, 6)
     log = tmp_path / "log.csv"
     write_csv(log, data)
     table = tmp_path / "table.toml"
