@@ -24,7 +24,7 @@ cargo test --workspace
 step "ruff check python tests scripts"
 .venv/bin/ruff check python tests scripts
 
-step "pytest -q tests"
-.venv/bin/python -m pytest -q tests
+step ".venv/bin/pytest -q tests"
+.venv/bin/pytest -q tests
 
 step "all checks passed"

@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Mutation testing of gvs-core's numerical modules with cargo-mutants: every
+# mutant (an operator flipped, a constant changed, a function body replaced)
+# must make some test fail. Its own command, not part of CI (it takes hours
+# over all modules). Installs cargo-mutants into the user's cargo bin when
+# absent.
+#
+# Usage: scripts/mutants.sh [--quick] [extra cargo-mutants arguments]
+#   default   all numerical modules (lie, basis, quadrature, kinematics,
+#             lengths, statics, solver, sensitivity, estimation, inverse)
+#   --quick   only quadrature.rs and lengths.rs
+#   e.g.      scripts/mutants.sh --file crates/gvs-core/src/lie.rs -j 2
+# Results: mutants.out/ in the repository root (caught.txt, missed.txt, timeout.txt, unviable.txt).
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+
+if ! command -v cargo-mutants >/dev/null 2>&1 && ! [ -x "${CARGO_HOME:-$HOME/.cargo}/bin/cargo-mutants" ]; then
+    cargo install cargo-mutants --locked
+fi
+export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$PATH"
+# A target directory of its own (not a shared CARGO_TARGET_DIR): every mutant
+# rebuilds gvs-core from a mutated copy of the tree.
+export CARGO_TARGET_DIR="${MUTANTS_TARGET_DIR:-$ROOT/target/mutants}"
+# pyo3's build script needs an interpreter when the whole workspace builds.
+if [ -x "$ROOT/.venv/bin/python" ]; then
+    export PYO3_PYTHON="$ROOT/.venv/bin/python"
+fi
+
+SRC=crates/gvs-core/src
+FILES=(lie basis quadrature kinematics lengths statics solver sensitivity estimation inverse)
+if [ "${1:-}" = "--quick" ]; then
+    shift
+    FILES=(quadrature lengths)
+fi
+ARGS=()
+for f in "${FILES[@]}"; do
+    ARGS+=(--file "$SRC/$f.rs")
+done
+# Only gvs-core's tests; one job by default (the machine is shared), a
+# per-mutant timeout well above the suite's few seconds.
+exec cargo mutants --package gvs-core "${ARGS[@]}" --jobs 1 --timeout 300 "$@"
