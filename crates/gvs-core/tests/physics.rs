@@ -8,16 +8,21 @@ use nalgebra::Vector3;
 
 #[test]
 fn small_tip_load_matches_timoshenko_beam() {
-    // delta = F L^3 / (3 EI) + F L / (GA); F small so geometric nonlinearity is ~1e-6.
+    // The exact curvature (linear) and shear (constant) lie in the basis: the
+    // error is the Magnus kinematics' (fourth order in the intervals; measured
+    // 2.7e-6 with 4 intervals, 3.5e-11 with 16) plus geometric nonlinearity
+    // (slope 1e-5: 1e-10).
     let (l, ei, ga, ea) = (0.5, 2.0, 50.0, 1e4);
-    let model = cantilever(l, ei, ga, ea, "bend_z = 3, shear_y = 3, elongation = 2", 4);
-    let f = 1e-4;
-    let load = PointLoad::at(&model, l, Vector3::new(0.0, f, 0.0), Vector3::zeros()).unwrap();
-    let (_, tip) = solve_tip(&model, &[], &[load], Vector3::zeros());
-    let expect = f * l.powi(3) / (3.0 * ei) + f * l / ga;
-    let rel = (tip[1] - expect).abs() / expect;
-    println!("Timoshenko tip deflection {:.6e} m vs {:.6e} m, relative error {rel:.2e}", tip[1], expect);
-    assert!(rel < 5e-3, "relative error {rel}");
+    for (intervals, tol) in [(4, 1e-5), (16, 1e-9)] {
+        let model = cantilever(l, ei, ga, ea, "bend_z = 3, shear_y = 3, elongation = 2", intervals);
+        let f = 1e-4;
+        let load = PointLoad::at(&model, l, Vector3::new(0.0, f, 0.0), Vector3::zeros()).unwrap();
+        let (_, tip) = solve_tip(&model, &[], &[load], Vector3::zeros());
+        let expect = f * l.powi(3) / (3.0 * ei) + f * l / ga;
+        let rel = (tip[1] - expect).abs() / expect;
+        println!("Timoshenko, {intervals} intervals: tip deflection {:.9e} m vs {:.9e} m, relative error {rel:.2e}", tip[1], expect);
+        assert!(rel < tol, "{intervals} intervals: relative error {rel}");
+    }
 }
 
 /// The elastica of a cantilever with a transverse dead load at the tip
@@ -75,7 +80,8 @@ fn large_deflection_matches_the_elastica() {
             tip[0] / l,
             x_ref
         );
-        assert!(rel < 2e-3 && relx < 2e-3, "alpha {alpha}: y error {rel:.2e}, x error {relx:.2e}");
+        // Measured 0.9-1.3e-5 (y) and below 1e-5 (x).
+        assert!(rel < 3e-5 && relx < 3e-5, "alpha {alpha}: y error {rel:.2e}, x error {relx:.2e}");
     }
 }
 
@@ -207,7 +213,8 @@ fn base_wrench_balances_the_external_loads() {
     }
     println!("base wrench relative mismatch by order 2, 4, 6 (intervals 8, 16, 24): {errors:?}");
     assert!(errors[1] < errors[0] / 10.0 && errors[2] < errors[1], "{errors:?}");
-    assert!(errors[2] < 5e-4, "{errors:?}");
+    // Measured 2.3e-2, 5.3e-4, 1.1e-4.
+    assert!(errors[1] < 1e-3 && errors[2] < 2e-4, "{errors:?}");
 }
 
 #[test]
@@ -239,7 +246,8 @@ section = {{ outer_radius = 0.02, inner_radius = 0.01, youngs_modulus = 1e6, den
         errs.push(e);
     }
     assert!(errs.windows(2).all(|w| w[1] < w[0]), "{errs:?}");
-    assert!(errs[4] < 1e-6, "{errs:?}");
+    // Measured 1.7e-4, 5.8e-6, 1.4e-6, 4.5e-7, 1.1e-7 m.
+    assert!(errs[4] < 3e-7 && errs[1] < 1e-5, "{errs:?}");
 }
 
 #[test]

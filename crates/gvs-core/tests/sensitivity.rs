@@ -275,7 +275,14 @@ fn the_variants_differ_where_they_should() {
     // With gravity on S1-S3: the geometric stiffness of the rod forces and of the
     // weight separates locked and exact by tens of percent (METHOD.md section 6).
     println!("locked vs exact with gravity, tip, local frame:");
-    for name in ["S1", "S2", "S3"] {
+    // Measured (default discretisation): |Jh_l - Jh_e| / |Jh_e| and the
+    // eigenvalue ratios in %; asserted to 2 % of the value and 1 point.
+    let measured = [
+        ("S1", 0.166, [38.1, 29.7, 31.4]),
+        ("S2", 0.171, [30.5, 34.9, 34.0]),
+        ("S3", 0.131, [19.1, 20.2, 28.0]),
+    ];
+    for (name, d_expected, dl_expected) in measured {
         let sol = solve(&model, &config(name), None, &[]);
         let mut an = SensitivityAnalysis::new(&model, &sol, &[]).unwrap();
         let l = an.sensitivity(tip, Locked, Frame::Local).unwrap();
@@ -283,8 +290,8 @@ fn the_variants_differ_where_they_should() {
         let d = rel(&l.jacobian, &e.jacobian);
         let dl: Vec<f64> = (0..3).map(|i| 100.0 * (l.eigenvalues[i] / e.eigenvalues[i] - 1.0)).collect();
         println!("  {name}: |Jh_l - Jh_e| / |Jh_e| = {:.1} %, eigenvalues locked / exact - 1 = {dl:.1?} %", 100.0 * d);
-        assert!(d > 0.10 && d < 0.5, "{name}: {d:.3}");
-        assert!(dl.iter().all(|v| *v > 15.0 && *v < 100.0), "{name}: {dl:?}");
+        assert!((d / d_expected - 1.0).abs() < 0.02, "{name}: {d:.4} vs {d_expected}");
+        assert!(dl.iter().zip(&dl_expected).all(|(v, e)| (v - e).abs() < 1.0), "{name}: {dl:?} vs {dl_expected:?}");
     }
 }
 
@@ -398,7 +405,8 @@ fn sweeps_warm_start_and_agree_with_single_solves() {
     assert_eq!(sweep.ds.len(), 36);
     for (k, (&a, &ds)) in sweep.samples.iter().zip(&sweep.ds).enumerate() {
         let lin = f * (s.eigenvalues[0] * a.cos().powi(2) + s.eigenvalues[2] * a.sin().powi(2)).sqrt();
-        assert!((ds - lin).abs() < 2e-3 * lin, "sample {k}: dS {ds:.6e} vs linear {lin:.6e}");
+        // O(F^2) term: dS / F = |Jh e| (1 + c F), |c| <= 0.12 /N (see the test above).
+        assert!((ds - lin).abs() < 3e-4 * lin, "sample {k}: dS {ds:.6e} vs linear {lin:.6e}");
         assert!((sweep.forces[k].norm() - f).abs() < 1e-15);
     }
     // 2 N: each warm-started sample equals an independent solve from the solution.
