@@ -218,13 +218,8 @@ fn gravity_and_point_load_tangents_each_match_finite_differences() {
             .enumerate()
             .map(|(i, &x)| {
                 let s = i as f64 + 1.0;
-                PointLoad::at(
-                    &model,
-                    x,
-                    Vector3::new(0.3 * s, -0.5, 0.2 * s),
-                    Vector3::new(0.01, -0.02 * s, 0.015),
-                )
-                .unwrap()
+                PointLoad::at(&model, x, Vector3::new(0.3 * s, -0.5, 0.2 * s), Vector3::new(0.01, -0.02 * s, 0.015))
+                    .unwrap()
             })
             .collect();
         let dqe = &model.stiffness - tangent(&model, &q, &zero, &Vector3::zeros(), &loads);

@@ -26,12 +26,7 @@ enum Tangent {
 /// against N: both rows in force units), relative to `max |K_ii|` x 1 m.
 fn norm(model: &Model, ws: &Workspace, row_scale: f64) -> f64 {
     let n = model.n_dof;
-    let s: f64 = ws
-        .residual
-        .iter()
-        .enumerate()
-        .map(|(i, r)| if i < n { r * r } else { (r * row_scale).powi(2) })
-        .sum();
+    let s: f64 = ws.residual.iter().enumerate().map(|(i, r)| if i < n { r * r } else { (r * row_scale).powi(2) }).sum();
     s.sqrt()
 }
 
@@ -129,10 +124,8 @@ fn cold_newton_is_quadratic_with_force_controlled_and_helical_tendons() {
     let tendon3 = Model::from_toml_str(include_str!("../../../python/rdsr/robots/tendon_3.toml")).unwrap();
     let general = general_model();
     // Bounds on r_k+1 / r_k^2: about 10 times the measured value (0.15 and 1.8).
-    let cases: [(&str, &Model, Vec<f64>, f64, f64); 2] = [
-        ("tendon_3", &tendon3, vec![3.0, 0.5, 1.0], 0.2, 1.5),
-        ("general", &general, vec![0.002, 1.5], 0.38, 20.0),
-    ];
+    let cases: [(&str, &Model, Vec<f64>, f64, f64); 2] =
+        [("tendon_3", &tendon3, vec![3.0, 0.5, 1.0], 0.2, 1.5), ("general", &general, vec![0.002, 1.5], 0.38, 20.0)];
     for (label, model, act, x_load, bound) in cases {
         let kmax = (0..model.n_dof).map(|i| model.stiffness[(i, i)]).fold(0.0, f64::max);
         let floor = 1e-13 * kmax;

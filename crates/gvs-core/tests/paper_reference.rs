@@ -125,8 +125,12 @@ fn default_discretisation_matches_the_fine_18dof_reference() {
     for (r, i) in REFERENCES.iter().zip(NAMES) {
         let (name, rods) = CONFIGURATIONS[i];
         let (tip, u, ep, ee) = gvs(&model, &rods);
-        let (et, eu, eep, eee) =
-            (max_diff(&tip, &r.tip_18dof), max_diff(&u, &r.rod_forces_18dof), max_rel(&ep, &r.eigenvalues_paper_18dof), max_rel(&ee, &r.eigenvalues_exact_18dof));
+        let (et, eu, eep, eee) = (
+            max_diff(&tip, &r.tip_18dof),
+            max_diff(&u, &r.rod_forces_18dof),
+            max_rel(&ep, &r.eigenvalues_paper_18dof),
+            max_rel(&ee, &r.eigenvalues_exact_18dof),
+        );
         println!("{name}: tip error {et:.2e} m, rod force error {eu:.2e} N, eigenvalue errors {eep:.2e} (paper), {eee:.2e} (exact)");
         for (w, e) in worst.iter_mut().zip([et, eu, eep, eee]) {
             *w = w.max(e);

@@ -20,7 +20,10 @@ fn small_tip_load_matches_timoshenko_beam() {
         let (_, tip) = solve_tip(&model, &[], &[load], Vector3::zeros());
         let expect = f * l.powi(3) / (3.0 * ei) + f * l / ga;
         let rel = (tip[1] - expect).abs() / expect;
-        println!("Timoshenko, {intervals} intervals: tip deflection {:.9e} m vs {:.9e} m, relative error {rel:.2e}", tip[1], expect);
+        println!(
+            "Timoshenko, {intervals} intervals: tip deflection {:.9e} m vs {:.9e} m, relative error {rel:.2e}",
+            tip[1], expect
+        );
         assert!(rel < tol, "{intervals} intervals: relative error {rel}");
     }
 }

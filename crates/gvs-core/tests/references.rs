@@ -39,7 +39,8 @@ fn solve(model: &Model, act: &[f64], loads: &[PointLoad], gravity: Vector3<f64>)
 fn pure_torsion_twists_by_ml_over_gj() {
     // All six strains active: torsion must stay decoupled on the straight axis.
     let (l, ei, ga, ea) = (0.3, 0.02, 40.0, 200.0);
-    let model = cantilever(l, ei, ga, ea, "torsion = 2, bend_y = 2, bend_z = 2, elongation = 1, shear_y = 1, shear_z = 1", 4);
+    let model =
+        cantilever(l, ei, ga, ea, "torsion = 2, bend_y = 2, bend_z = 2, elongation = 1, shear_y = 1, shear_z = 1", 4);
     let gj = ei / 1.3;
     for m in [1e-4, 0.05] {
         let load = PointLoad::at(&model, l, Vector3::zeros(), Vector3::new(m, 0.0, 0.0)).unwrap();
@@ -48,7 +49,10 @@ fn pure_torsion_twists_by_ml_over_gj() {
         let angle = m * l / gj;
         let expect = Rotation3::from_axis_angle(&Vector3::x_axis(), angle).into_inner();
         let err = (g.r - expect).abs().max();
-        println!("torsion M = {m}: twist {angle:.6} rad, rotation error {err:.2e}, position error {:.2e}", (g.p - Vector3::new(l, 0.0, 0.0)).norm());
+        println!(
+            "torsion M = {m}: twist {angle:.6} rad, rotation error {err:.2e}, position error {:.2e}",
+            (g.p - Vector3::new(l, 0.0, 0.0)).norm()
+        );
         assert!(err < 1e-11, "M = {m}: rotation error {err:.3e}");
         assert!((g.p - Vector3::new(l, 0.0, 0.0)).norm() < 1e-12 * l);
     }
@@ -181,8 +185,18 @@ helix_turns_per_m = 3.0
     };
     let tension = 2.0;
     let reference_model = Model::from_toml_str(&model_text(0, 1)).unwrap();
-    let shot = Cosserat::new(&reference_model, 2000).solve(&[tension], &Vector3::zeros(), &Vector3::zeros(), &Vector3::zeros());
-    let fine = Cosserat::new(&reference_model, 1000).solve(&[tension], &Vector3::zeros(), &Vector3::zeros(), &Vector3::zeros());
+    let shot = Cosserat::new(&reference_model, 2000).solve(
+        &[tension],
+        &Vector3::zeros(),
+        &Vector3::zeros(),
+        &Vector3::zeros(),
+    );
+    let fine = Cosserat::new(&reference_model, 1000).solve(
+        &[tension],
+        &Vector3::zeros(),
+        &Vector3::zeros(),
+        &Vector3::zeros(),
+    );
     let ref_err = (shot.tip - fine.tip).norm();
     println!("helix reference tip {:?} m (step-halving change {ref_err:.2e} m)", shot.tip.as_slice());
     assert!(ref_err < 1e-12);
@@ -206,7 +220,9 @@ helix_turns_per_m = 3.0
 
 /// The paper robot with all six strains of order `p` and `intervals` per module.
 pub fn paper_all_strains(p: usize, intervals: usize, length_points: usize) -> Model {
-    let strain = format!("strain = {{ torsion = {p}, bend_y = {p}, bend_z = {p}, elongation = {p}, shear_y = {p}, shear_z = {p} }}");
+    let strain = format!(
+        "strain = {{ torsion = {p}, bend_y = {p}, bend_z = {p}, elongation = {p}, shear_y = {p}, shear_z = {p} }}"
+    );
     let text = PAPER
         .replace("strain = { bend_y = 3, bend_z = 3, elongation = 0 }", &strain)
         .replace("intervals = 8 ", &format!("intervals = {intervals} "))
@@ -245,7 +261,11 @@ fn paper_robot_converged_basis_matches_the_shooting_solution() {
         let coarse = Cosserat::new(&physical, 200).solve(&act, &physical.gravity, &Vector3::zeros(), &Vector3::zeros());
         assert!(shot.residual < 1e-11, "{name}: shooting residual {:.3e}", shot.residual);
         let step_err = (shot.tip - coarse.tip).norm();
-        println!("{name}: shooting tip {:?} m, rods {:?} N (step halving {step_err:.1e} m)", shot.tip.as_slice(), shot.u);
+        println!(
+            "{name}: shooting tip {:?} m, rods {:?} N (step halving {step_err:.1e} m)",
+            shot.tip.as_slice(),
+            shot.u
+        );
         assert!(step_err < 1e-10, "{name}: shooting not converged in steps: {step_err:.3e}");
         let mut errs = Vec::new();
         for model in &models {

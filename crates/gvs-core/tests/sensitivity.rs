@@ -277,11 +277,8 @@ fn the_variants_differ_where_they_should() {
     println!("locked vs exact with gravity, tip, local frame:");
     // Measured (default discretisation): |Jh_l - Jh_e| / |Jh_e| and the
     // eigenvalue ratios in %; asserted to 2 % of the value and 1 point.
-    let measured = [
-        ("S1", 0.166, [38.1, 29.7, 31.4]),
-        ("S2", 0.171, [30.5, 34.9, 34.0]),
-        ("S3", 0.131, [19.1, 20.2, 28.0]),
-    ];
+    let measured =
+        [("S1", 0.166, [38.1, 29.7, 31.4]), ("S2", 0.171, [30.5, 34.9, 34.0]), ("S3", 0.131, [19.1, 20.2, 28.0])];
     for (name, d_expected, dl_expected) in measured {
         let sol = solve(&model, &config(name), None, &[]);
         let mut an = SensitivityAnalysis::new(&model, &sol, &[]).unwrap();

@@ -56,7 +56,10 @@ fn offset(r: &Routing, x: f64) -> (Vector3<f64>, Vector3<f64>) {
         Routing::Helical { radius, angle, turns_per_m } => {
             let k = 2.0 * std::f64::consts::PI * turns_per_m;
             let th = angle + k * x;
-            (Vector3::new(0.0, radius * th.cos(), radius * th.sin()), Vector3::new(0.0, -radius * k * th.sin(), radius * k * th.cos()))
+            (
+                Vector3::new(0.0, radius * th.cos(), radius * th.sin()),
+                Vector3::new(0.0, -radius * k * th.sin(), radius * k * th.cos()),
+            )
         }
     }
 }
@@ -218,7 +221,8 @@ impl<'a> Cosserat<'a> {
     /// and a tip force and moment (global).
     pub fn solve(&self, actuation: &[f64], gravity: &Vector3<f64>, f_tip: &Vector3<f64>, m_tip: &Vector3<f64>) -> Shot {
         let model = self.model;
-        let lc: Vec<usize> = (0..model.actuators.len()).filter(|&k| model.actuators[k].control == Control::Length).collect();
+        let lc: Vec<usize> =
+            (0..model.actuators.len()).filter(|&k| model.actuators[k].control == Control::Length).collect();
         let nz = 3 + lc.len();
         let unpack = |z: &DVector<f64>| {
             let mut u = actuation.to_vec();

@@ -20,9 +20,8 @@ pub fn golub_welsch(n: usize) -> (Vec<f64>, Vec<f64>) {
         jm[(k, k - 1)] = b;
     }
     let eig = SymmetricEigen::new(jm);
-    let mut pairs: Vec<(f64, f64)> = (0..n)
-        .map(|i| (0.5 * (eig.eigenvalues[i] + 1.0), eig.eigenvectors[(0, i)].powi(2)))
-        .collect();
+    let mut pairs: Vec<(f64, f64)> =
+        (0..n).map(|i| (0.5 * (eig.eigenvalues[i] + 1.0), eig.eigenvectors[(0, i)].powi(2))).collect();
     pairs.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
     pairs.into_iter().unzip()
 }
