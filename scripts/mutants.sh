@@ -9,7 +9,10 @@
 #   default   all numerical modules (lie, basis, quadrature, kinematics,
 #             lengths, statics, solver, sensitivity, estimation, inverse)
 #   --quick   only quadrature.rs and lengths.rs
-#   e.g.      scripts/mutants.sh --file crates/gvs-core/src/lie.rs -j 2
+#   extra arguments go to cargo-mutants, after `--` to cargo test, e.g. a
+#   fast test selection and one function:
+#     scripts/mutants.sh --quick --re add_hessian_with -- --lib \
+#         --test derivative_blocks --test references --test quadrature_constants
 # Results: mutants.out/ in the repository root (caught.txt, missed.txt, timeout.txt, unviable.txt).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -38,5 +41,6 @@ for f in "${FILES[@]}"; do
     ARGS+=(--file "$SRC/$f.rs")
 done
 # Only gvs-core's tests; one job by default (the machine is shared), a
-# per-mutant timeout well above the suite's few seconds.
-exec cargo mutants --package gvs-core "${ARGS[@]}" --jobs 1 --timeout 300 "$@"
+# per-mutant test timeout (s, MUTANTS_TIMEOUT, default 120) well above the
+# suite's few seconds: a mutant that loops forever counts as a timeout.
+exec cargo mutants --package gvs-core "${ARGS[@]}" --jobs 1 --timeout "${MUTANTS_TIMEOUT:-120}" "$@"
