@@ -247,7 +247,8 @@ def test_sweeps(paper: rdsr.Model) -> None:
     lin = f * np.sqrt(
         s.eigenvalues[0] * np.cos(angles) ** 2 + s.eigenvalues[2] * np.sin(angles) ** 2
     )
-    np.testing.assert_allclose(ds, lin, rtol=2e-3)
+    # The O(F^2) term: measured 9.9e-5 relative at 1 mN.
+    np.testing.assert_allclose(ds, lin, rtol=3e-4)
     # Explicit plane in the global frame gives the same curve.
     g = s.in_frame("global")
     _, ds_g = study.direction_sweep(paper, sol, "tip", (g.axes[:, 0], g.axes[:, 2]), f, 24)

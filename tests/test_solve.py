@@ -14,19 +14,20 @@ def test_small_tip_force_matches_euler_bernoulli() -> None:
     # The basis (bending about z only, cubic) holds the exact linear curvature
     # and the beam is inextensible and unshearable, so what is left is the
     # geometric nonlinearity, of relative order (F L^2 / EI)^2 ~ 1e-9, and the
-    # fourth-order Magnus error: 0.5 % is a loose bound on both.
+    # fourth-order Magnus error. Measured: tip 1.5e-8, along the beam up to
+    # 7.8e-5 (the points inside intervals, reached by partial Magnus steps).
     length, ei, f = 0.5, 2.0, 1e-4
     model = rdsr.Model.from_toml_str(cantilever_toml(length, ei))
     sol = model.solve([], [rdsr.PointForce("tip", [0.0, f, 0.0])])
     expected = f * length**3 / (3 * ei)
     tip = sol.tip_position
-    assert tip[1] == pytest.approx(expected, rel=5e-3)
+    assert tip[1] == pytest.approx(expected, rel=1e-7)
     assert tip[0] == pytest.approx(length, rel=1e-6)
     assert abs(tip[2]) < 1e-12
     # Linear theory also holds along the beam: w(X) = F X^2 (3 L - X) / (6 EI).
     xs = np.linspace(0.0, length, 6)
     w = f * xs**2 * (3 * length - xs) / (6 * ei)
-    np.testing.assert_allclose(sol.positions(xs)[:, 1], w, rtol=5e-3, atol=1e-12)
+    np.testing.assert_allclose(sol.positions(xs)[:, 1], w, rtol=3e-4, atol=1e-12)
 
 
 def test_load_given_at_arc_length_equals_tip(cantilever: rdsr.Model) -> None:
@@ -97,7 +98,7 @@ def test_jacobian_predicts_the_tip_motion_between_nearby_solutions(paper: rdsr.M
     # J(x) maps qdot to the body twist [w; v] at x, so to first order the tip
     # moves by R(x) J_v(x) dq between two nearby equilibria. Reference: the
     # difference of the two solved tip positions; the neglected term is
-    # second order in dq (relative size ~ |dq|, here ~1e-4), so 1e-2 is loose.
+    # second order in dq (relative size ~ |dq|; measured 4.2e-5), bound 2e-4.
     actuation = paper.actuation_from_rod_lengths(S1_RODS)
     a = paper.solve(actuation, [rdsr.PointForce("tip", [0.0, 0.0, -1.0])])
     b = paper.solve(actuation, [rdsr.PointForce("tip", [0.0, 0.0, -1.001])], start=a)
@@ -106,7 +107,7 @@ def test_jacobian_predicts_the_tip_motion_between_nearby_solutions(paper: rdsr.M
     predicted = rotation @ (a.jacobian(x)[3:] @ (b.q - a.q))
     moved = b.tip_position - a.tip_position
     assert np.linalg.norm(moved) > 1e-7
-    np.testing.assert_allclose(predicted, moved, rtol=0, atol=1e-2 * np.linalg.norm(moved))
+    np.testing.assert_allclose(predicted, moved, rtol=0, atol=2e-4 * np.linalg.norm(moved))
 
 
 def test_warm_start_same_answer_in_fewer_or_equal_iterations(paper: rdsr.Model) -> None:
