@@ -1,6 +1,11 @@
 //! Shared test helpers.
 #![allow(dead_code)]
 
+pub mod cosserat;
+pub mod gauss;
+#[allow(unused_imports)]
+pub use gauss::golub_welsch;
+
 use gvs_core::kinematics::{forward, frame_at, ChainBuffer, PointLoad};
 use gvs_core::{solve_statics, Model, SolveOptions, StaticsInput, Workspace};
 use nalgebra::Vector3;
