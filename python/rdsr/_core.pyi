@@ -75,7 +75,7 @@ class StaticSolution:
         """True: the projected tangent stiffness is positive definite."""
     @property
     def min_projected_eigenvalue(self) -> float:
-        """Smallest eigenvalue of the tangent stiffness on the constraint null space (units of K)."""
+        """Smallest eigenvalue of the tangent stiffness on the constraint null space (K units)."""
     @property
     def max_step_turn(self) -> float:
         """Largest rotation of any section by one accepted solver step, rad."""
