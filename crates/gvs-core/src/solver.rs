@@ -645,15 +645,17 @@ fn verify(
 }
 
 /// The stability at an intermediate continuation point: the tangent of the
-/// corrector's last Newton iteration (or of the previous point) serves, the
-/// end point is tested exactly by [`verify`].
+/// corrector's last Newton iteration serves (else the tangent at the point is
+/// assembled); the end point is tested by [`verify`].
 fn verify_intermediate(
     model: &Model,
     ws: &mut Workspace,
     input: &StaticsInput<'_>,
     lambda: f64,
 ) -> core::result::Result<(bool, f64, f64, bool), &'static str> {
-    if !ws.jac_z.iter().all(|v| v.is_finite()) {
+    // Only a tangent of this attempt will do: the one left by a failed attempt
+    // (possibly at an unstable state) or by the previous point is not used.
+    if ws.jac_ctx != ws.ctx || !ws.jac_z.iter().all(|v| v.is_finite()) {
         return verify(model, ws, input, lambda);
     }
     if ws.z.iter().any(|v| !v.is_finite()) {
