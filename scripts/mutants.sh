@@ -22,8 +22,10 @@ if ! command -v cargo-mutants >/dev/null 2>&1 && ! [ -x "${CARGO_HOME:-$HOME/.ca
     cargo install cargo-mutants --locked
 fi
 export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$PATH"
-# A target directory of its own (not a shared CARGO_TARGET_DIR): every mutant
-# rebuilds gvs-core from a mutated copy of the tree.
+# A target directory of its own, NEVER a target directory other builds use:
+# cargo hashes workspace members relative to the workspace root, so the
+# mutated copy's gvs-core has the same artifact names as the original, and a
+# later build there can link a mutated library without rebuilding it.
 export CARGO_TARGET_DIR="${MUTANTS_TARGET_DIR:-$ROOT/target/mutants}"
 # pyo3's build script needs an interpreter when the whole workspace builds.
 if [ -x "$ROOT/.venv/bin/python" ]; then

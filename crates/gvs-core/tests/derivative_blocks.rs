@@ -343,3 +343,38 @@ fn kinematic_jacobian_matches_finite_differences_of_frames() {
         }
     }
 }
+
+#[test]
+fn geometric_stiffness_at_the_largest_basis() {
+    // All six strains at MAX_ORDER (96 coordinates on one link): the tangent's
+    // per-point scratch must hold every column (a buffer sized for fewer
+    // would panic or drop columns); the block still matches FD.
+    let p = gvs_core::basis::MAX_ORDER;
+    let text = format!(
+        r#"
+[discretization]
+intervals = 4
+[[links]]
+name = "l"
+type = "soft"
+length = 0.2
+strain = {{ torsion = {p}, bend_y = {p}, bend_z = {p}, elongation = {p}, shear_y = {p}, shear_z = {p} }}
+stiffness = {{ GJ = 0.0128, EIy = 0.0192, EIz = 0.0192, EA = 49.0, GAy = 14.7, GAz = 14.7 }}
+[[actuators]]
+name = "helix"
+control = "force"
+radius = 0.01
+angle_deg = 30.0
+end = 0.2
+helix_turns_per_m = 3.0
+"#
+    );
+    let model = Model::from_toml_str(&text).unwrap();
+    assert_eq!(model.n_dof, 6 * (p + 1));
+    let q: Vec<f64> = twisted_state(&model).iter().map(|v| 0.2 * v).collect();
+    let u = [1.3];
+    let g = tangent(&model, &q, &u, &Vector3::zeros(), &[]) - &model.stiffness;
+    let ug = DMatrix::from_column_slice(1, 1, &u);
+    let g_fd = fd(&q, model.n_dof, |q| (actuation_matrix(&model, q) * &ug).as_slice().to_vec());
+    check_block("all six strains at MAX_ORDER: G", &g, &g_fd);
+}
