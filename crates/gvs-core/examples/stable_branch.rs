@@ -49,6 +49,7 @@ fn main() {
         (seed >> 11) as f64 / (1u64 << 53) as f64
     };
     let (mut agreed, mut refused, mut ramp_failed, mut wrong, mut unstable_returned) = (0, 0, 0, 0, 0);
+    let mut switched = 0;
     let mut worst = 0.0f64;
     let t0 = std::time::Instant::now();
     // First the configurations S1..S7 with no load and 2 N along +-y, +-z of
@@ -88,7 +89,7 @@ fn main() {
         let act = model.actuation_from_rod_lengths(&rods).unwrap();
         if case == n_fixed {
             println!(
-                "S1..S7 x 5 loads: agree {agreed}, refused {refused}, ramp failed {ramp_failed}, disagree {wrong}, unstable returned {unstable_returned}"
+                "S1..S7 x 5 loads: agree {agreed}, refused {refused}, stable past the bifurcation {switched}, ramp failed {ramp_failed}, disagree {wrong}, unstable returned {unstable_returned}"
             );
         }
         // Reference ramp.
@@ -124,6 +125,7 @@ fn main() {
                 }
             }
             (Err(Error::NotConverged(_)), Some((_, false))) => refused += 1,
+            (Ok(r), Some((_, false))) if r.stable => switched += 1,
             (_, None) => ramp_failed += 1,
             (got, reference) => {
                 wrong += 1;
@@ -138,6 +140,7 @@ fn main() {
     }
     println!("agree with the ramp (tip < 1e-7 m): {agreed}");
     println!("refused, ramp ends unstable:       {refused}");
+    println!("stable branch past the ramp's bifurcation (ramp ends unstable): {switched}");
     println!("ramp did not reach the end:        {ramp_failed}");
     println!("disagreements:                     {wrong}");
     println!("unstable returned as converged:    {unstable_returned}");

@@ -69,8 +69,9 @@ fn tip_load(model: &Model, f: Vector3<f64>) -> Vec<PointLoad> {
 
 /// The invariant on one case: a returned solution is stable, made of steps
 /// within the turn bound, and equals the ramp's end when that end is stable;
-/// when the ramp ends on an unstable equilibrium, the solve refuses.
-/// Returns (agreed, refused, ramp failed).
+/// when the ramp ends on an unstable equilibrium, the solve refuses or ends on
+/// a stable branch past the bifurcation, never on the ramp's unstable state.
+/// Returns (agreed, refused or switched, ramp failed).
 fn check_case(model: &Model, act: &[f64], loads: &[PointLoad], label: &str) -> (usize, usize, usize) {
     let reference = ramp_tip(model, act, loads, 20);
     let mut ws = Workspace::new(model);
@@ -82,6 +83,14 @@ fn check_case(model: &Model, act: &[f64], loads: &[PointLoad], label: &str) -> (
             let err = (tip - want).norm();
             assert!(err < 1e-7, "{label}: tip {err:.3e} m from the ramp");
             (1, 0, 0)
+        }
+        (Ok((_, r)), Some((_, false))) => {
+            // The plain ramp ended on an unstable (symmetric) branch; the solver
+            // followed verified stable points (each step within the turn bound)
+            // onto a stable branch past the bifurcation: stable, never the ramp's state.
+            assert!(r.stable && r.min_projected_eigenvalue > 0.0, "{label}: {r:?}");
+            assert!(r.continuation_steps >= 1, "{label}: {r:?}");
+            (0, 1, 0)
         }
         (Err(Error::NotConverged(f)), Some((_, false))) => {
             assert!(f.reason.contains("no stable equilibrium"), "{label}: {}", f.reason);
