@@ -655,7 +655,7 @@ fn verify_intermediate(
 ) -> core::result::Result<(bool, f64, f64, bool), &'static str> {
     // Only a tangent of this attempt will do: the one left by a failed attempt
     // (possibly at an unstable state) or by the previous point is not used.
-    if ws.jac_ctx != ws.ctx || !ws.jac_z.iter().all(|v| v.is_finite()) {
+    if ws.jac_ctx != ws.ctx {
         return verify(model, ws, input, lambda);
     }
     if ws.z.iter().any(|v| !v.is_finite()) {
