@@ -1,6 +1,6 @@
 """Binding overhead of ``rdsr.Model.solve`` on the paper robot.
 
-Solves configuration S1 (METHOD.md section 7) with a 3 N tip load (global -z,
+Solves configuration S1 (docs/method.md section 7) with a 3 N tip load (global -z,
 lateral to the hanging arm), warm-started from the neighbouring solution with
 a 2.9 N load, many times, and prints in microseconds the median Python wall
 time of a call, the median Rust-side ``solve_time_s`` and their difference

@@ -1,6 +1,6 @@
 """Streaming estimation rate of ``rdsr.Tracker`` on the paper robot.
 
-A synthetic 1 kHz stream of the paper robot around configuration S7 (METHOD.md
+A synthetic 1 kHz stream of the paper robot around configuration S7 (docs/method.md
 section 7): every rod moves sinusoidally by up to 1 mm (period 5 s, a phase per
 rod) and a tip force of about 1 N turns slowly (periods 7, 9 and 11 s). The
 measurements (actuator and sensor length changes) of every sample are

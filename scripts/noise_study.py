@@ -1,4 +1,4 @@
-"""The paper's simulated noise study (METHOD.md section 7) beside its figures.
+"""The paper's simulated noise study (docs/method.md section 7) beside its figures.
 
 2 N along the tip's local x_l (tangential) and z_l (perpendicular) on the paper
 robot in S4 and S5; uniform sensor error in [-ds, ds], ds = 0.2, 0.6, 1.0 mm;

@@ -6,7 +6,7 @@ import pytest
 
 import rdsr
 
-#: Paper configuration S1 (METHOD.md section 7): rod readings, m.
+#: Paper configuration S1 (docs/method.md section 7): rod readings, m.
 S1_RODS = (0.15, 0.16, 0.16, 0.29, 0.32, 0.29)
 
 

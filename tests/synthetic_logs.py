@@ -15,7 +15,7 @@ import rdsr
 from rdsr.calibration import Calibration
 from rdsr.logs import LogData, LogSchema
 
-#: Paper configuration S7 (METHOD.md section 7): rod readings, m.
+#: Paper configuration S7 (docs/method.md section 7): rod readings, m.
 S7 = np.array([0.15, 0.163, 0.163, 0.319, 0.313, 0.319])
 
 

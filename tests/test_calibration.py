@@ -1,7 +1,7 @@
 """rdsr.calibration: the quadratic resistance-to-strain model of the paper.
 
 References: the model strain = a x^2 + b x + c, x = (R - R0) / R0, and the table of
-S1..S18 in METHOD.md section 7; least-squares theory for the noisy-fit bounds.
+S1..S18 in docs/method.md section 7; least-squares theory for the noisy-fit bounds.
 """
 
 from __future__ import annotations
@@ -30,7 +30,8 @@ else:  # pragma: no cover
 
 ROBOTS = Path(rdsr.__file__).parent / "robots"
 
-#: METHOD.md section 7, "Calibration (strain = a x^2 + b x + c, x = dR/R0)", S1..S18: (a, b, c).
+#: docs/method.md section 7, "Calibration (strain = a x^2 + b x + c, x = dR/R0)",
+#: S1..S18: (a, b, c).
 PAPER_TABLE = [
     (-11.09, 3.6, -0.005),
     (-7.89, 2.91, -0.001),
@@ -233,7 +234,7 @@ def test_apply_inverse_round_trip(paper_table: Calibration) -> None:
     # A 1-D sample, and zero length change stays near R0 (the branch of x = 0).
     zero = paper_table.inverse(np.zeros(18))
     assert zero.shape == (18,) and np.all(np.abs(zero / 100.0 - 1.0) < 0.04)  # S11: 0.031
-    # apply by hand: the formula of METHOD.md section 7.
+    # apply by hand: the formula of docs/method.md section 7.
     x = resistance / 100.0 - 1.0
     a, b, c = np.array(PAPER_TABLE).T
     np.testing.assert_allclose(

@@ -1,4 +1,4 @@
-"""Estimation (METHOD.md M10) from Python: round trips, force models, prior,
+"""Estimation (docs/method.md M10) from Python: round trips, force models, prior,
 sensor mask, bad input, the tracker and the noise study.
 
 The reference of every round trip is the forward solve that produced the

@@ -12,7 +12,7 @@ from rdsr import _core
 
 
 def test_paper_robot_properties(paper: rdsr.Model) -> None:
-    # METHOD.md section 7: two 160 mm modules and an 18 mm connector, 6 rods,
+    # docs/method.md section 7: two 160 mm modules and an 18 mm connector, 6 rods,
     # 18 sensor pieces, the paper's 18-DOF basis, hanging arm (gravity along +x).
     assert paper.name == "rdsr_2module"
     assert paper.n_dof == 18

@@ -1,4 +1,5 @@
-"""Sensitivity ellipsoids, strain sensitivity and rod commands from Python (METHOD.md section 6).
+"""Sensitivity ellipsoids, strain sensitivity and rod commands from Python
+(docs/method.md section 6).
 
 References: the eigen-decomposition identities of a symmetric matrix; the
 rotation of S between frames computed from the solution's own frames; the
@@ -290,7 +291,7 @@ def test_sensitivity_table_rows(paper: rdsr.Model) -> None:
 
 def test_tangential_study_grows_as_in_the_paper(paper: rdsr.Model) -> None:
     # The paper's lambda_xl grows 1.90 -> 3.61 over the six configurations and
-    # so does dS of the 2 N tangential force (METHOD.md section 7).
+    # so does dS of the 2 N tangential force (docs/method.md section 7).
     rows = study.tangential_study(paper)
     assert [r["paper_lambda_tangent"] for r in rows] == [p for _, p in TANGENTIAL_STUDY]
     for v in rdsr.VARIANTS:

@@ -205,7 +205,7 @@ class Model:
 
 @final
 class Sensitivity:
-    """The sensitivity ellipsoid S = Jh^T Jh at one body point (METHOD.md section 6).
+    """The sensitivity ellipsoid S = Jh^T Jh at one body point (docs/method.md section 6).
 
     Arrays are in ``frame`` ("local": the point's body frame, x = tangent; "global").
     """
@@ -345,7 +345,7 @@ class Estimate:
 
 @final
 class Estimator:
-    """Shape and force estimator (METHOD.md M10) for one model and settings."""
+    """Shape and force estimator (docs/method.md M10) for one model and settings."""
 
     def __init__(
         self,

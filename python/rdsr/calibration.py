@@ -1,6 +1,6 @@
 """Stretch-sensor calibration: resistance to strain to length change.
 
-The paper's model (Wang, Feliu-Talegon et al., T-RO 2026; METHOD.md section 7),
+The paper's model (Wang, Feliu-Talegon et al., T-RO 2026; docs/method.md section 7),
 per sensor piece::
 
     x      = (R - R0) / R0                   relative resistance change (dimensionless)
@@ -580,7 +580,7 @@ class Calibration:
         """The calibration table of a robot file (its sensors' ``calibration = {a, b, c}``).
 
         For the bundled paper robot (``rdsr.Model.paper()``) this is the paper's table of
-        18 coefficient sets (METHOD.md section 7), with rest lengths from the sensor
+        18 coefficient sets (docs/method.md section 7), with rest lengths from the sensor
         pieces' ``end - start`` (m) and no R0 (unpublished: pass ``r0`` to apply it to
         resistances).
 

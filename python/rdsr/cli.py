@@ -64,7 +64,7 @@ def _demo(args: argparse.Namespace) -> int:
         f"{len(model.sensor_names)} sensor pieces, backbone {model.length * 1e3:.1f} mm, "
         f"gravity ({g[0]:g}, {g[1]:g}, {g[2]:g}) m/s^2"
     )
-    print("Configurations S1..S7 (METHOD.md section 7), no external load.")
+    print("Configurations S1..S7 (docs/method.md section 7), no external load.")
     rods = " ".join(f"{'u' + str(k + 1):>7}" for k in range(model.n_actuators))
     header = f"{'':4} {'tip x':>8} {'tip y':>8} {'tip z':>8} |{rods} | {'iter':>4} {'time':>9}"
     newtons = " ".join(f"{'[N]':>7}" for _ in range(model.n_actuators))
@@ -366,7 +366,7 @@ def _sensitivity(args: argparse.Namespace) -> int:
     print(f"robot: {model.name} ({model.n_dof} DOF), {label}")
     print(f"tip position [mm]: {tip[0]:.3f} {tip[1]:.3f} {tip[2]:.3f}")
     print(
-        "Sensitivity ellipsoid S = Jh^T Jh (METHOD.md section 6); eigenvalues in mm^2/N^2 "
+        "Sensitivity ellipsoid S = Jh^T Jh (docs/method.md section 6); eigenvalues in mm^2/N^2 "
         "(sqrt: mm of sensor-length change per N),"
     )
     print(f"axes nu_1 nu_2 nu_3 as columns, {args.frame} frame [x y z].")
@@ -524,7 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
     noise.add_argument("--json", action="store_true", help="print the rows as JSON (SI units)")
     noise.set_defaults(func=_noise_study)
     sens = sub.add_parser(
-        "sensitivity", help="sensitivity ellipsoid(s) of a configuration (METHOD.md section 6)"
+        "sensitivity", help="sensitivity ellipsoid(s) of a configuration (docs/method.md section 6)"
     )
     _add_configuration(sens)
     sens.add_argument(

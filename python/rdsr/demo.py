@@ -1,6 +1,6 @@
 """The main job: the paper's trajectory experiment, simulated end to end.
 
-On the bundled paper robot (METHOD.md section 7): the tip follows the line from
+On the bundled paper robot (docs/method.md section 7): the tip follows the line from
 (x, z) = (0.19, 0.11) m to (0.32, -0.11) m in 30 points with a 300 gf weight
 hanging from it; rod commands for each point come from inverse statics (warm
 started along the path, so they are smooth); a forward solve per point gives the
@@ -27,7 +27,7 @@ from rdsr.calibration import Calibration
 from rdsr.logs import LogData, LogSchema, read_mcap_estimates, write_mcap
 from rdsr.model import Model, PointForce
 
-#: Demo settings (METHOD.md section 7, trajectory experiment).
+#: Demo settings (docs/method.md section 7, trajectory experiment).
 N_POINTS = 30
 START_XZ = (0.19, 0.11)
 END_XZ = (0.32, -0.11)

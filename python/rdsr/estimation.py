@@ -1,4 +1,4 @@
-"""Shape and 3-D force estimation (METHOD.md section 5, M10) over the Rust core.
+"""Shape and 3-D force estimation (docs/method.md section 5, M10) over the Rust core.
 
 :class:`Estimator` fits the forces at known backbone points (moments assumed
 zero) and the shape to measured actuator and sensor length changes, under the

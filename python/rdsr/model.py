@@ -6,7 +6,7 @@ forwards everything else. Shapes and finiteness are checked again in the core,
 which raises ``ValueError`` naming the argument and the expected shape.
 
 Besides forward statics (:meth:`Model.solve`) the model offers the sensitivity
-analysis of METHOD.md section 6 (:meth:`Model.sensitivity`,
+analysis of docs/method.md section 6 (:meth:`Model.sensitivity`,
 :meth:`Model.strain_sensitivity`) and inverse statics
 (:meth:`Model.rod_commands_for_tip`).
 """
@@ -58,7 +58,7 @@ def _limits(limits: Mapping[str, int] | None) -> dict[str, int] | None:
     return out
 
 
-#: Linearisations of the sensitivity ellipsoid (METHOD.md section 6): the
+#: Linearisations of the sensitivity ellipsoid (docs/method.md section 6): the
 #: paper's (M11, actuator forces fixed), actuators locked at their lengths, and
 #: the exact derivative of the forward problem.
 VARIANTS: tuple[str, ...] = ("paper", "locked", "exact")
@@ -380,7 +380,7 @@ class Model:
         variant: Variant = "paper",
         frame: FrameName = "global",
     ) -> Sensitivity:
-        """The sensitivity ellipsoid (METHOD.md section 6) at one body point.
+        """The sensitivity ellipsoid (docs/method.md section 6) at one body point.
 
         ``Jh`` (n_sensors x 3, m/N) maps a small force at the point to the
         change of the sensor length changes; ``S = Jh^T Jh`` (m^2/N^2) has the
@@ -436,7 +436,7 @@ class Model:
         at: ArcLength = "tip",
         gravity: ArrayLike | None = None,
     ) -> float:
-        """The strain sensitivity dS (METHOD.md M12, paper eq. 23), m.
+        """The strain sensitivity dS (docs/method.md M12, paper eq. 23), m.
 
         Two nonlinear forward solves with the same ``actuation`` (as
         :meth:`solve`) and ``gravity`` (m/s^2, global; ``None`` = the robot

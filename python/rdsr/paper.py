@@ -1,5 +1,5 @@
 """Numbers of the paper (Wang, Feliu-Talegon et al., IEEE T-RO 42 (2026) 894-911)
-as restated in METHOD.md section 7.
+as restated in docs/method.md section 7.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ CONFIGURATIONS: dict[str, tuple[float, ...]] = {
     "S7": (0.15, 0.163, 0.163, 0.319, 0.313, 0.319),
 }
 
-#: The paper's simulated noise study (METHOD.md section 7): 2 N along the tip's
+#: The paper's simulated noise study (docs/method.md section 7): 2 N along the tip's
 #: local x_l (tangential) and z_l (perpendicular) on S4 and S5, uniform sensor
 #: error in [-ds, ds].
 NOISE_STUDY_DS: tuple[float, ...] = (0.2e-3, 0.6e-3, 1.0e-3)  # m

@@ -8,7 +8,7 @@ The shape figure (the paper's Figs. 4, 5 and 10) draws the backbone, every
 actuator rod and every sensor piece at its offset ``p(X) + R(X) d(X)`` from the
 backbone (frames of the solution, offsets of the robot file), thin rings at
 the sensor radius, and at chosen body points the sensitivity ellipsoid of
-METHOD.md section 6: semi-axes ``sqrt(lambda_i)`` (m/N, sensor-length change
+docs/method.md section 6: semi-axes ``sqrt(lambda_i)`` (m/N, sensor-length change
 per newton) along ``nu_i``, in the global frame, multiplied by a scale ``k``
 (N) so that it is visible: a semi-axis of 1 mm/N is drawn ``k`` mm long. The
 legend states ``k``. Lengths are drawn in mm.

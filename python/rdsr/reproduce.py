@@ -1,7 +1,7 @@
 """Reproduction of the paper's sensitivity results on the bundled paper robot.
 
 :func:`reproduce_paper` computes, beside the paper's published numbers
-(METHOD.md section 7):
+(docs/method.md section 7):
 
 - Table II: the tip ellipsoid without load for S1-S3 in the three variants
   (paper, locked, exact), with a unit-free comparison of the eigenvalues;
@@ -284,7 +284,7 @@ def reproduce_paper(
     )
     add("")
     add(
-        "Variants (METHOD.md section 6): **paper** = the paper's (M11), actuator forces held "
+        "Variants (docs/method.md section 6): **paper** = the paper's (M11), actuator forces held "
         "fixed, elastic K only; **locked** = the six length-controlled rods held at their "
         "lengths (their forces free), elastic K only; **exact** = the implicit-function "
         "derivative of the whole forward problem (geometric stiffness of rod forces and "
@@ -427,7 +427,7 @@ def reproduce_paper(
     )
     add("")
     add(
-        "So METHOD.md's statement that the geometric stiffness 'of the rod forces and of "
+        "So docs/method.md's statement that the geometric stiffness 'of the rod forces and of "
         "gravity' separates locked and exact holds here for gravity alone; with all six "
         "strains active (torsion and shear) the rods' own geometric stiffness appears once "
         "the arm is sheared (tested in the same Rust test)."
@@ -542,7 +542,7 @@ def reproduce_paper(
         f"{tan[-1]['ds'] * 1e3:.2f} mm against the paper's 4 mm."
     )
     add(
-        "- METHOD.md section 7 records that the exact variant's S1 eigenvectors agree with "
+        "- docs/method.md section 7 records that the exact variant's S1 eigenvectors agree with "
         "the paper's to a fraction of a degree. The paper's eigenvectors are not restated in "
         "this repository, so this report prints ours but cannot recheck that comparison."
     )
@@ -568,7 +568,7 @@ def reproduce_paper(
     )
     add(
         "- The basis: the paper's 18-DOF basis (used here) leaves torsion and shear out; "
-        "METHOD.md section 7 reports it is off by millimetres (no load) to centimetres "
+        "docs/method.md section 7 reports it is off by millimetres (no load) to centimetres "
         "(2 N lateral tip force) against a converged Cosserat model, and with it the rod "
         "forces add no geometric stiffness (section above)."
     )

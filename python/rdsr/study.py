@@ -1,4 +1,4 @@
-"""Simulation studies of the estimator and of sensor sensitivity (METHOD.md sections 6, 7).
+"""Simulation studies of the estimator and of sensor sensitivity (docs/method.md sections 6, 7).
 
 Sensitivity: :func:`sensitivity_table` gives the ellipsoid (eigenvalues and
 eigenvectors) of a list of configurations in the layout of the paper's Table
@@ -138,7 +138,7 @@ def noise_study(
     trials: int = 200,
     seed: int = 0,
 ) -> list[Row]:
-    """The paper's simulated noise study (METHOD.md section 7) for one configuration and force.
+    """The paper's simulated noise study (docs/method.md section 7) for one configuration and force.
 
     1. Forward-solve ``model`` at the absolute rod readings ``rod_lengths`` (m)
        with ``force_local`` (N) at ``at``, given in the local frame of that
@@ -239,7 +239,7 @@ def format_paper_noise_study(rows: Sequence[dict[str, Any]]) -> str:
     trials = rows[0]["trials"] if rows else 0
     xyz = f"{'x_l':>6} {'y_l':>6} {'z_l':>6}"
     lines = [
-        f"Noise study (METHOD.md section 7): {NOISE_STUDY_FORCE:g} N at the tip along the "
+        f"Noise study (docs/method.md section 7): {NOISE_STUDY_FORCE:g} N at the tip along the "
         "loaded local axis (case), uniform sensor error in [-ds, ds],",
         f"{trials} trials per row, estimator (free model, no prior) started from the "
         "zero-force solution. Errors in the true loaded tip frame, N.",

@@ -1,4 +1,4 @@
-//! Shape and 3-D force estimation (METHOD.md section 5, M10) from measured
+//! Shape and 3-D force estimation (docs/method.md section 5, M10) from measured
 //! actuator and sensor length changes.
 //!
 //! Unknowns: the coordinates `q`, all actuator forces `u`, and a force vector

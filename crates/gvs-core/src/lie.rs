@@ -1,7 +1,7 @@
 //! SE(3) and se(3): hat/vee, exponential and logarithm, adjoint maps and the
 //! tangent operator `T(Omega)` (the differential of the exponential).
 //!
-//! Conventions (METHOD.md section 2): twists are angular first, `xi = [w; v]`;
+//! Conventions (docs/method.md section 2): twists are angular first, `xi = [w; v]`;
 //! wrenches are moment first, `[m; f]`. `hat(xi) = [[skew(w), v], [0, 0]]`,
 //! `ad_xi = [[skew(w), 0], [skew(v), skew(w)]]`, `Ad_g = [[R, 0], [skew(p) R, R]]`.
 //!

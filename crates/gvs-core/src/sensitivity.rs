@@ -1,4 +1,4 @@
-//! Sensitivity ellipsoids and strain sensitivity (METHOD.md section 6, M11-M12).
+//! Sensitivity ellipsoids and strain sensitivity (docs/method.md section 6, M11-M12).
 //!
 //! At a converged forward solution and a body point at arc length `X`, the
 //! *sensitivity Jacobian* `Jh` (n_sensors x 3, m/N) maps a small force at the
@@ -42,7 +42,7 @@
 //! // The loads the solution was solved with (none here) are passed again.
 //! let mut analysis = SensitivityAnalysis::new(&model, &sol, &[])?;
 //! let tip = analysis.sensitivity(model.length, SensitivityVariant::Exact, Frame::Local)?;
-//! // S4's tangent lies near its least sensitive axis nu_1 (METHOD.md section 7).
+//! // S4's tangent lies near its least sensitive axis nu_1 (docs/method.md section 7).
 //! assert!(tip.tangent_axis_angles()[0].to_degrees() < 20.0);
 //! let ds = analysis.strain_sensitivity(model.length, &Vector3::new(2.0, 0.0, 0.0), Frame::Local)?;
 //! assert!(ds > 0.0 && ds < 2e-3); // m, for 2 N along the local tangent
@@ -62,7 +62,7 @@ use std::fmt;
 use std::str::FromStr;
 
 /// Which linearisation of the forward problem gives the sensitivity Jacobian
-/// (METHOD.md section 6).
+/// (docs/method.md section 6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SensitivityVariant {
     /// The paper's (M11): actuator forces fixed, elastic stiffness `K` only,

@@ -1,5 +1,5 @@
 //! Stored reference values for the paper's bent configurations S1, S3, S7
-//! (METHOD.md section 7, hanging under gravity, no load), in
+//! (docs/method.md section 7, hanging under gravity, no load), in
 //! `reference/paper_configurations.rs`:
 //!
 //! - on the paper's 18-DOF basis (torsion and shear locked, so NOT the true
@@ -144,7 +144,7 @@ fn default_discretisation_matches_the_fine_18dof_reference() {
 
 #[test]
 fn the_18dof_basis_is_off_the_true_rod_by_millimetres() {
-    // METHOD.md section 7: the paper's basis (torsion, shear locked) is off a
+    // docs/method.md section 7: the paper's basis (torsion, shear locked) is off a
     // converged Cosserat solution by millimetres at the tip without load (more
     // on S3). The stored values quantify it.
     for r in &REFERENCES {

@@ -1,4 +1,4 @@
-//! The paper's robot (METHOD.md section 7): S1-S7 converge from the straight
+//! The paper's robot (docs/method.md section 7): S1-S7 converge from the straight
 //! start, S6 is straight, and the tip positions and rod forces are printed.
 
 use gvs_core::{LoadSpec, Model, SolveOptions};
@@ -48,7 +48,7 @@ fn configurations_s1_to_s7_converge_from_straight() {
         let f = s6.frames(&model, &[x]).unwrap()[0];
         assert!(f.p[1].abs() < 1e-12 && f.p[2].abs() < 1e-12);
     }
-    // S1 and S2 are in-plane in x-z (METHOD.md section 7, the 60-degree layout).
+    // S1 and S2 are in-plane in x-z (docs/method.md section 7, the 60-degree layout).
     for i in [0usize, 1] {
         let (name, tip, _) = &tips[i];
         assert!(tip[1].abs() < 1e-9, "{name} leaves the x-z plane: {tip:?}");

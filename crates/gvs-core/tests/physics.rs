@@ -181,7 +181,7 @@ fn base_wrench_balances_the_external_loads() {
     // Global equilibrium: the backbone's internal wrench at the base plus the actuator
     // forces there equals every external load transported to the base. The weak form
     // meets it pointwise only as the basis grows (with the interval count growing with
-    // the order, METHOD.md section 7); the error must fall with the order.
+    // the order, docs/method.md section 7); the error must fall with the order.
     let mut errors = Vec::new();
     for order in [2usize, 4, 6] {
         // All tendons end at the tip here: a termination inside the link makes the strain

@@ -12,7 +12,7 @@
 //!   intervals, see the test), and the base reaction against the analytic weight;
 //! - a helical tendon under tension on a single soft link against the
 //!   pointwise Cosserat strong form solved by `common::cosserat`;
-//! - the paper robot (S1, S3, S7 hanging under gravity, METHOD.md section 7)
+//! - the paper robot (S1, S3, S7 hanging under gravity, docs/method.md section 7)
 //!   with all six strains active (converged basis) against the shooting
 //!   solution of the Cosserat rod equations on the same physical model.
 
@@ -242,7 +242,7 @@ fn paper_robot_converged_basis_matches_the_shooting_solution() {
     // 1.2e-7 m / 3.0e-6 N and 8.3e-9 m / 2.2e-7 N (the bound below), and
     // 7.8e-11 m / 2.2e-9 N with order 8 and 64 intervals. (Raising the order
     // at a fixed interval count makes it worse: the interval count must grow
-    // with the order, METHOD.md section 7.)
+    // with the order, docs/method.md section 7.)
     let physical = Model::from_toml_str(PAPER).unwrap();
     // The reference handles distributed mass and rigid-link masses only.
     let distributed: f64 = physical

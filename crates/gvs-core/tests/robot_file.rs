@@ -1,5 +1,5 @@
 //! The bundled robot files (python/rdsr/robots/*.toml) load into the model
-//! with the numbers of METHOD.md section 7, and bad robot files fail with a
+//! with the numbers of docs/method.md section 7, and bad robot files fail with a
 //! `gvs_core::Error::RobotFile` naming the offending key and value.
 
 use gvs_core::model::{Control, LinkKind, Routing};
@@ -18,7 +18,7 @@ const ELONGATION: usize = 3;
 const SHEAR_Y: usize = 4;
 const SHEAR_Z: usize = 5;
 
-/// METHOD.md section 7, sensors S1..S18: (a, b, c).
+/// docs/method.md section 7, sensors S1..S18: (a, b, c).
 const CALIBRATION: [(f64, f64, f64); 18] = [
     (-11.09, 3.6, -0.005),
     (-7.89, 2.91, -0.001),
@@ -40,10 +40,10 @@ const CALIBRATION: [(f64, f64, f64); 18] = [
     (-2.05, 2.89, -0.006),
 ];
 
-/// Rod angles, degrees (METHOD.md section 7, the 60-degree-offset layout).
+/// Rod angles, degrees (docs/method.md section 7, the 60-degree-offset layout).
 const ROD_ANGLES: [f64; 6] = [90.0, 210.0, 330.0, 150.0, 270.0, 30.0];
 
-// Paper robot numbers (METHOD.md section 7).
+// Paper robot numbers (docs/method.md section 7).
 const L_MODULE: f64 = 0.16;
 const L_CONNECTOR: f64 = 0.018;
 const R_OUT: f64 = 0.021;

@@ -1,4 +1,4 @@
-//! Sensitivity ellipsoids and strain sensitivity (METHOD.md section 6) on the
+//! Sensitivity ellipsoids and strain sensitivity (docs/method.md section 6) on the
 //! paper's robot: the exact variant against finite differences of full
 //! nonlinear forward solves, dS against the linearisation, the three variants
 //! against their formulas and each other, the eigen-decomposition, frames,
@@ -12,7 +12,7 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 mod common;
 use common::{CONFIGURATIONS as CONFIGS, PAPER};
 
-/// The six tangential-force-study configurations of METHOD.md section 7 and the paper's lambda_xl.
+/// The six tangential-force-study configurations of docs/method.md section 7 and the paper's lambda_xl.
 const TANGENTIAL: [([f64; 6], f64); 6] = [
     ([0.16, 0.165, 0.156, 0.303, 0.30, 0.296], 1.90),
     ([0.16, 0.166, 0.154, 0.301, 0.301, 0.301], 1.97),
@@ -236,7 +236,7 @@ fn paper_variant_equals_its_formula() {
             let d = rel(&s.jacobian, &jh);
             assert!(d < 1e-10, "{name} at {at}: {d:.3e}");
             assert!((s.rotation - g.r).abs().max() < 1e-15);
-            // Locked: the formula of METHOD.md section 6 with B_a = all six rods.
+            // Locked: the formula of docs/method.md section 6 with B_a = all six rods.
             let b = gvs_core::statics::actuation_matrix(&model, &sol.q);
             let c =
                 &k_inv - &k_inv * &b * (b.transpose() * &k_inv * &b).try_inverse().unwrap() * b.transpose() * &k_inv;
@@ -273,7 +273,7 @@ fn the_variants_differ_where_they_should() {
         assert!(p.eigenvalues[2] > 20.0 * l.eigenvalues[2]);
     }
     // With gravity on S1-S3: the geometric stiffness of the rod forces and of the
-    // weight separates locked and exact by tens of percent (METHOD.md section 6).
+    // weight separates locked and exact by tens of percent (docs/method.md section 6).
     println!("locked vs exact with gravity, tip, local frame:");
     // Measured (default discretisation): |Jh_l - Jh_e| / |Jh_e| and the
     // eigenvalue ratios in %; asserted to 2 % of the value and 1 point.
@@ -511,7 +511,7 @@ fn paper_tables_beside_ours() {
             t[1],
             t[2]
         );
-        // METHOD.md section 7: over the six configurations lambda_xl grows (the
+        // docs/method.md section 7: over the six configurations lambda_xl grows (the
         // paper's 1.90 -> 3.61) and dS for the 2 N tangential force rises.
         if let Some((pl, pd)) = prev {
             assert!(e.lambda_tangent > pl && ds > pd, "T{}: lambda_xl or dS does not grow", i + 1);
@@ -535,7 +535,7 @@ fn paper_tables_beside_ours() {
         println!("  {name} tip ({:.1}, {:.1}, {:.1}) mm, dS for 2 N along x_l {:.3} mm", t[0], t[1], t[2], ds * 1e3);
         angles.push(row);
     }
-    // METHOD.md section 7: S4's tangent is near its least sensitive axis, S5's near its most sensitive.
+    // docs/method.md section 7: S4's tangent is near its least sensitive axis, S5's near its most sensitive.
     for (k, v) in SensitivityVariant::ALL.iter().enumerate() {
         let (s4, s5) = (angles[0][k], angles[1][k]);
         assert!(s4[0] < s5[0] && s5[2] < s4[2], "{v}: S4 {s4:?} S5 {s5:?}");

@@ -136,7 +136,7 @@ fn finish(
 
 // --------------------------------------------------------------- Estimator ----
 
-/// Shape and 3-D force estimation (METHOD.md section 5, M10) for one model and
+/// Shape and 3-D force estimation (docs/method.md section 5, M10) for one model and
 /// one set of settings. Keeps its workspace between calls; calls on one
 /// estimator from several threads are serialised.
 #[pyclass(module = "rdsr._core", name = "Estimator", frozen)]

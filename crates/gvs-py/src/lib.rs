@@ -484,7 +484,7 @@ impl PyModel {
 
     // --------------------------------------------------- sensitivity ----
 
-    /// Sensitivity ellipsoids (METHOD.md section 6) of `solution` (a
+    /// Sensitivity ellipsoids (docs/method.md section 6) of `solution` (a
     /// StaticSolution of this model; its own loads and gravity are used) at
     /// the arc lengths `at` (m, shape (k,)), for `variant` ("paper", "locked",
     /// "exact") in `frame` ("local", "global"); a list of k Sensitivity.

@@ -1,5 +1,5 @@
 //! Bindings of `gvs_core::sensitivity` (sensitivity ellipsoids, strain
-//! sensitivity dS and its sweeps; METHOD.md section 6) and of
+//! sensitivity dS and its sweeps; docs/method.md section 6) and of
 //! `gvs_core::inverse::command_for_position` (rod commands for a tip position).
 //!
 //! As in the rest of the crate, this only converts and maps errors. A
@@ -272,7 +272,7 @@ pub(crate) fn command<'py>(
 
 // ------------------------------------------------------------- Sensitivity ----
 
-/// The sensitivity ellipsoid at one body point (METHOD.md section 6): `S =
+/// The sensitivity ellipsoid at one body point (docs/method.md section 6): `S =
 /// Jh^T Jh` with `Jh` (n_sensors x 3, m/N) the change of the sensor length
 /// changes per newton of force at the point. Arrays are in `frame` ("local":
 /// the point's body frame, x = backbone tangent; "global").

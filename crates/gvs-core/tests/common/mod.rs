@@ -55,10 +55,10 @@ pub fn frame_at_x(model: &Model, q: &[f64], x: f64) -> gvs_core::lie::Se3<f64> {
     frame_at(model, &buf, q, &model.locate(x).unwrap())
 }
 
-/// The bundled paper robot (METHOD.md section 7).
+/// The bundled paper robot (docs/method.md section 7).
 pub const PAPER: &str = include_str!("../../../../python/rdsr/robots/rdsr_2module.toml");
 
-/// Rod readings of METHOD.md section 7's configurations S1..S7 (m, rods 1..6).
+/// Rod readings of docs/method.md section 7's configurations S1..S7 (m, rods 1..6).
 pub const CONFIGURATIONS: [(&str, [f64; 6]); 7] = [
     ("S1", [0.15, 0.16, 0.16, 0.29, 0.32, 0.29]),
     ("S2", [0.15, 0.145, 0.145, 0.31, 0.32, 0.31]),

@@ -1,4 +1,4 @@
-//! Stored reference values of the paper robot's S1, S3, S7 (METHOD.md
+//! Stored reference values of the paper robot's S1, S3, S7 (docs/method.md
 //! section 7; `python/rdsr/robots/rdsr_2module.toml`, hanging under gravity,
 //! no external load), read by `tests/paper_reference.rs`.
 //!
