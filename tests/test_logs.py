@@ -1,6 +1,6 @@
 """rdsr.logs: CSV and MCAP logs, one chunked reader, and bad input.
 
-References: the layout documented in rdsr/logs.py (module doc); exactness means bitwise
+References: the layout documented in rdsr/logs/__init__.py (package doc); exactness means bitwise
 equal float arrays after a write/read round trip (floats are written with repr, the
 shortest string that parses back to the same double).
 """

@@ -1,0 +1,111 @@
+"""Logs of actuator and sensor readings: CSV and MCAP, read in chunks.
+
+A log is a table of rows in strictly increasing time. Its columns, for a robot
+with actuators ``rod1..rod6`` and sensors ``S1..S18`` (the robot file's names):
+
+==================  ==========================================================
+column              content
+==================  ==========================================================
+``t``               time, s (finite, strictly increasing)
+``rod1`` ...        per actuator: its absolute reading, m (``actuators=absolute``)
+                    or its length change from the straight arm, m
+                    (``actuators=length_change``)
+``S1`` ...          per sensor: resistance, ohm (``sensors=resistance``), strain
+                    (``sensors=strain``, dimensionless) or length change, m
+                    (``sensors=length_change``)
+``fx_tip`` ...      optional force truth, N, global frame: the three columns
+                    ``fx_<point>, fy_<point>, fz_<point>`` per point, ``<point>``
+                    ``tip`` or an arc length in m (``fx_0.16``)
+==================  ==========================================================
+
+**CSV** (``write_csv``, ``read_csv``): comment lines first, then a header row of
+column names, then one row per sample. The first comment line declares the log::
+
+    # rdsr-log v1 actuators=absolute sensors=resistance robot=rdsr_2module
+    # units: t s; actuators m; sensors ohm; forces N (global frame)
+    t,rod1,rod2,rod3,rod4,rod5,rod6,S1,...,S18,fx_tip,fy_tip,fz_tip
+    0.0,0.16,0.16,0.16,0.32,0.32,0.32,101.2,...,0.0,0.0,0.0
+
+The reader's ``actuators=``/``sensors=`` arguments override the declaration. Columns
+may come in any order (they are matched by name); floats are written with ``repr``
+(exact round trip); an empty cell (or ``nan``) is a missing reading.
+
+**MCAP** (``write_mcap``, ``read_mcap``; needs the ``mcap`` package, extra
+``rdsr[mcap]``): JSON messages with JSON-schema channels ``/rdsr/actuators``
+(``{"t": s, "rod1": m, ...}``), ``/rdsr/sensors`` (``{"t": s, "S1": ..., ...}``),
+``/rdsr/force_truth`` (``{"t": s, "fx_tip": N, ...}``, optional) and
+``/rdsr/estimate`` (estimation results, :meth:`McapLogWriter.write_estimate`). The
+messages of one row share ``log_time = round(t * 1e9)`` ns; ``t`` in the message
+keeps the exact float. Channel metadata carries ``format = "rdsr-log v1"``,
+``robot``, ``kind``, ``unit``, ``names`` (and ``points`` for the force truth); all
+channels are registered before the first message. A missing reading is ``null``.
+
+**ROS 2** (``read_ros2_mcap``, needs ``mcap-ros2-support``): ``std_msgs/msg/
+Float64MultiArray`` messages on named topics, one topic for the actuators, one for
+the sensors, optionally one per force point (3 values); time is ``log_time``.
+
+**One reader** serves all three: each source yields blocks of rows and a shared
+:class:`LogReader` checks them (timestamps strictly increasing and finite, no
+infinite values) and cuts them into :class:`LogData` chunks of ``chunk_rows`` rows,
+so a log larger than memory is processed chunk by chunk; :func:`read_all` joins
+them. Nothing is dropped or reordered: a missing reading is kept as NaN and flagged
+in :attr:`LogData.status` (:class:`RowStatus`), so batch estimation can keep every
+row. Bad input raises :class:`LogError` (a ``ValueError``) naming the file, the
+line or message, and the column.
+
+Modules: :mod:`~rdsr.logs.schema` (columns, kinds, errors, row flags),
+:mod:`~rdsr.logs.data` (:class:`LogData`), :mod:`~rdsr.logs.reader` (the one reader),
+:mod:`~rdsr.logs.csv_log`, :mod:`~rdsr.logs.mcap_log`, :mod:`~rdsr.logs.ros2` (the
+formats) and :mod:`~rdsr.logs.formats` (a log read by its file's format).
+"""
+
+from __future__ import annotations
+
+from rdsr.logs.csv_log import CsvLogWriter, read_csv, write_csv
+from rdsr.logs.data import LogData
+from rdsr.logs.formats import read_all, read_log
+from rdsr.logs.mcap_log import (
+    EstimateLog,
+    McapLogWriter,
+    read_mcap,
+    read_mcap_estimates,
+    write_mcap,
+)
+from rdsr.logs.reader import LogReader
+from rdsr.logs.ros2 import read_ros2_mcap
+from rdsr.logs.schema import (
+    ACTUATOR_KINDS,
+    SENSOR_KINDS,
+    TOPIC_ACTUATORS,
+    TOPIC_ESTIMATE,
+    TOPIC_FORCE_TRUTH,
+    TOPIC_SENSORS,
+    LogError,
+    LogSchema,
+    RowStatus,
+)
+
+__all__ = [
+    "ACTUATOR_KINDS",
+    "SENSOR_KINDS",
+    "TOPIC_ACTUATORS",
+    "TOPIC_ESTIMATE",
+    "TOPIC_FORCE_TRUTH",
+    "TOPIC_SENSORS",
+    "CsvLogWriter",
+    "EstimateLog",
+    "LogData",
+    "LogError",
+    "LogReader",
+    "LogSchema",
+    "McapLogWriter",
+    "RowStatus",
+    "read_all",
+    "read_csv",
+    "read_log",
+    "read_mcap",
+    "read_mcap_estimates",
+    "read_ros2_mcap",
+    "write_csv",
+    "write_mcap",
+]
