@@ -158,6 +158,14 @@ class Model:
 
     Immutable and safe to share between threads; a solve releases the GIL.
     Build one with :meth:`paper`, :meth:`from_toml` or :meth:`from_toml_str`.
+
+    Picklable (for ``multiprocessing``, ``concurrent.futures`` and Dask): a model
+    travels as its robot file text and size limits and is rebuilt bitwise the
+    same. Its :class:`StaticSolution`, :class:`Estimator` and :class:`Estimate`
+    objects pickle too, each with its fields exact; objects pickled together share
+    one model again after unpickling. An unpickled estimator is a fresh one (it does
+    not carry the memory of its last good estimate); a :class:`Tracker` (a stream's
+    state) does not pickle.
     """
 
     __slots__ = ("_core",)

@@ -26,8 +26,11 @@ use numpy::ndarray::{Array2, Array3};
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
-use crate::{guard, guard_core, map_error, shape_str, vector, ConvergenceError, PyModel, PyStaticSolution};
+use crate::{
+    guard, guard_core, map_error, shape_str, vector, ConvergenceError, ModelHandle, PyModel, PyStaticSolution,
+};
 
 /// Registers the estimation classes in `rdsr._core`.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -102,7 +105,7 @@ type CoreOutcome = Result<Result<Estimate, CoreError>, String>;
 fn finish(
     py: Python<'_>,
     outcome: CoreOutcome,
-    model: &Arc<gvs_core::Model>,
+    model: &Arc<ModelHandle>,
     settings: &Arc<EstimatorSettings>,
 ) -> PyResult<PyEstimate> {
     let wrap = |estimate: Estimate| PyEstimate {
@@ -141,9 +144,9 @@ fn finish(
 /// estimator from several threads are serialised.
 #[pyclass(module = "rdsr._core", name = "Estimator", frozen)]
 pub(crate) struct PyEstimator {
-    model: Arc<gvs_core::Model>,
-    settings: Arc<EstimatorSettings>,
-    estimator: Mutex<Estimator>,
+    pub(crate) model: Arc<ModelHandle>,
+    pub(crate) settings: Arc<EstimatorSettings>,
+    pub(crate) estimator: Mutex<Estimator>,
 }
 
 #[pymethods]
@@ -348,6 +351,12 @@ impl PyEstimator {
         self.settings.misfit_p_value
     }
 
+    /// Pickling: the model and the settings; the unpickled estimator is a fresh
+    /// one (see `pickling`).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        crate::pickling::reduce_estimator(py, &self.model, &self.settings)
+    }
+
     fn __repr__(&self) -> String {
         let s = &self.settings;
         format!(
@@ -379,7 +388,7 @@ impl PyEstimator {
 /// `refresh_every` samples (0 = every sample).
 #[pyclass(module = "rdsr._core", name = "Tracker", frozen)]
 pub(crate) struct PyTracker {
-    model: Arc<gvs_core::Model>,
+    model: Arc<ModelHandle>,
     settings: Arc<EstimatorSettings>,
     tracker: Mutex<Tracker>,
 }
@@ -439,10 +448,10 @@ impl PyTracker {
 /// The result of one estimation, with its status (see `status`).
 #[pyclass(module = "rdsr._core", name = "Estimate", frozen)]
 pub(crate) struct PyEstimate {
-    model: Arc<gvs_core::Model>,
-    settings: Arc<EstimatorSettings>,
-    estimate: Estimate,
-    solution: OnceLock<gvs_core::StaticSolution>,
+    pub(crate) model: Arc<ModelHandle>,
+    pub(crate) settings: Arc<EstimatorSettings>,
+    pub(crate) estimate: Estimate,
+    pub(crate) solution: OnceLock<gvs_core::StaticSolution>,
 }
 
 impl PyEstimate {
@@ -697,6 +706,11 @@ impl PyEstimate {
     #[getter]
     fn model_name(&self) -> String {
         self.model.name.clone()
+    }
+
+    /// Pickling: the model, the estimator's settings and every field (see `pickling`).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        crate::pickling::reduce_estimate(py, &self.model, &self.settings, &self.estimate)
     }
 
     fn __repr__(&self) -> String {

@@ -32,9 +32,10 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayL
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple, PyWeakrefReference};
 
 mod estimation;
+mod pickling;
 mod sensitivity;
 
 create_exception!(
@@ -230,17 +231,70 @@ fn default_limits() -> Vec<(&'static str, usize)> {
 
 /// A robot model built from a robot file (TOML; schema in
 /// crates/gvs-core/src/robot_file.rs). Immutable; safe to share between threads.
-#[pyclass(module = "rdsr._core", name = "Model", frozen)]
+/// A model with the robot file it was built from, kept so that the model can be
+/// pickled (rebuilt from the same text and limits, hence bitwise the same model).
+pub(crate) struct ModelHandle {
+    /// The model.
+    pub(crate) core: gvs_core::Model,
+    /// The robot file text (TOML).
+    pub(crate) text: String,
+    /// The size limits it was parsed with.
+    pub(crate) limits: gvs_core::Limits,
+    /// A weak reference to the live Python `Model` over this handle, if any:
+    /// solutions and estimates pickle that one object (see [`PyModel::object`]).
+    object: Mutex<Option<Py<PyWeakrefReference>>>,
+}
+
+impl std::ops::Deref for ModelHandle {
+    type Target = gvs_core::Model;
+    fn deref(&self) -> &gvs_core::Model {
+        &self.core
+    }
+}
+
+#[pyclass(module = "rdsr._core", name = "Model", frozen, weakref)]
 pub(crate) struct PyModel {
-    pub(crate) model: Arc<gvs_core::Model>,
+    pub(crate) model: Arc<ModelHandle>,
     /// A reusable solver workspace; a concurrent solve that finds it busy uses a fresh one.
     workspace: Mutex<Workspace>,
 }
 
 impl PyModel {
-    fn wrap(model: gvs_core::Model) -> Self {
-        let workspace = Mutex::new(Workspace::new(&model));
-        Self { model: Arc::new(model), workspace }
+    /// A new Python model over `model` (built from `text` with `limits`).
+    fn wrap<'py>(
+        py: Python<'py>,
+        model: gvs_core::Model,
+        text: String,
+        limits: gvs_core::Limits,
+    ) -> PyResult<Bound<'py, Self>> {
+        let handle = Arc::new(ModelHandle { core: model, text, limits, object: Mutex::new(None) });
+        Self::object(py, &handle)
+    }
+
+    /// The live Python model over `handle`, or a new one (registered as the
+    /// handle's live model) when there is none.
+    pub(crate) fn object<'py>(py: Python<'py>, handle: &Arc<ModelHandle>) -> PyResult<Bound<'py, Self>> {
+        let mut slot = handle.object.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(obj) = slot.as_ref().and_then(|w| w.bind(py).upgrade()) {
+            if let Ok(model) = obj.cast_into::<Self>() {
+                return Ok(model);
+            }
+        }
+        let workspace = Mutex::new(Workspace::new(&handle.core));
+        let model = Bound::new(py, Self { model: Arc::clone(handle), workspace })?;
+        *slot = Some(PyWeakrefReference::new(model.as_any())?.unbind());
+        Ok(model)
+    }
+
+    /// Parses `text` with `limits` (a dict or None) into a new Python model.
+    pub(crate) fn from_toml_text<'py>(
+        py: Python<'py>,
+        text: &str,
+        limits: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Bound<'py, Self>> {
+        let limits = model_limits(limits)?;
+        let model = guard(|| gvs_core::Model::from_toml_str_with_limits(text, &limits).map_err(|e| map_error(py, e)))?;
+        Self::wrap(py, model, text.to_owned(), limits)
     }
 }
 
@@ -250,25 +304,37 @@ impl PyModel {
     /// limits overriding `default_limits()` (dict of field name to int).
     #[staticmethod]
     #[pyo3(signature = (text, limits = None))]
-    fn from_toml_str(py: Python<'_>, text: &str, limits: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let limits = model_limits(limits)?;
-        guard(|| {
-            gvs_core::Model::from_toml_str_with_limits(text, &limits).map(Self::wrap).map_err(|e| map_error(py, e))
-        })
+    fn from_toml_str<'py>(
+        py: Python<'py>,
+        text: &str,
+        limits: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Bound<'py, Self>> {
+        Self::from_toml_text(py, text, limits)
     }
 
     /// Reads, parses and validates a robot file (TOML) at `path`; text that is
     /// not UTF-8 is a `RobotFileError` naming the file. `limits` as in `from_toml_str`.
     #[staticmethod]
     #[pyo3(signature = (path, limits = None))]
-    fn from_toml(py: Python<'_>, path: PathBuf, limits: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    fn from_toml<'py>(
+        py: Python<'py>,
+        path: PathBuf,
+        limits: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Bound<'py, Self>> {
         let limits = model_limits(limits)?;
-        guard(|| {
+        let (model, text) = guard(|| {
             let bytes = std::fs::read(&path)?;
-            gvs_core::Model::from_toml_bytes_with_limits(&bytes, &path.display().to_string(), &limits)
-                .map(Self::wrap)
-                .map_err(|e| map_error(py, e))
-        })
+            let model = gvs_core::Model::from_toml_bytes_with_limits(&bytes, &path.display().to_string(), &limits)
+                .map_err(|e| map_error(py, e))?;
+            // The core accepted the file, so it is UTF-8.
+            Ok((model, String::from_utf8_lossy(&bytes).into_owned()))
+        })?;
+        Self::wrap(py, model, text, limits)
+    }
+
+    /// Pickling: the robot file text and size limits (see `pickling`).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        pickling::reduce_model(py, &self.model)
     }
 
     /// Robot name.
@@ -605,7 +671,7 @@ pub(crate) fn guard_core<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 /// solved with, so that sensitivity analyses need not be given them again.
 #[pyclass(module = "rdsr._core", name = "StaticSolution", frozen)]
 pub(crate) struct PyStaticSolution {
-    pub(crate) model: Arc<gvs_core::Model>,
+    pub(crate) model: Arc<ModelHandle>,
     pub(crate) solution: gvs_core::StaticSolution,
     /// The point loads (global frame) the solution is in equilibrium with.
     pub(crate) loads: Vec<LoadSpec>,
@@ -616,7 +682,7 @@ pub(crate) struct PyStaticSolution {
 
 impl PyStaticSolution {
     pub(crate) fn new(
-        model: &Arc<gvs_core::Model>,
+        model: &Arc<ModelHandle>,
         solution: gvs_core::StaticSolution,
         loads: Vec<LoadSpec>,
         actuation: Vec<f64>,
@@ -809,6 +875,11 @@ impl PyStaticSolution {
         })
     }
 
+    /// Pickling: the model and every field (see `pickling`).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        pickling::reduce_solution(py, self)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "StaticSolution(model={:?}, iterations={}, residual_norm={:.3e}, continuation_steps={}, solve_time_s={:.3e})",
@@ -841,6 +912,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
     estimation::register(m)?;
     sensitivity::register(m)?;
+    pickling::register(m)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -17,14 +17,14 @@ use std::sync::Arc;
 use gvs_core::inverse::{command_for_position, InverseOptions};
 use gvs_core::kinematics::PointLoad;
 use gvs_core::sensitivity::{Frame, Sensitivity, SensitivityAnalysis, SensitivityVariant, StrainSweep};
-use gvs_core::{Error as CoreError, LoadSpec, Model};
+use gvs_core::{Error as CoreError, LoadSpec};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
-use crate::{guard, guard_core, map_error, vector, vector3, PyStaticSolution};
+use crate::{guard, guard_core, map_error, vector, vector3, ModelHandle, PyStaticSolution};
 
 /// Registers the sensitivity classes in `rdsr._core`.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -69,7 +69,7 @@ fn finish<T>(py: Python<'_>, r: Result<Result<T, CoreError>, String>) -> PyResul
 /// or one with the same name, coordinates, stiffness, actuators and sensors
 /// (a robot file loaded twice). The equilibrium check of the core then
 /// catches what this does not (e.g. a different density).
-fn check_solution(model: &Arc<Model>, sol: &PyStaticSolution) -> PyResult<()> {
+fn check_solution(model: &Arc<ModelHandle>, sol: &PyStaticSolution) -> PyResult<()> {
     if Arc::ptr_eq(model, &sol.model) {
         return Ok(());
     }
@@ -103,7 +103,11 @@ fn check_solution(model: &Arc<Model>, sol: &PyStaticSolution) -> PyResult<()> {
 /// with. A `loads` error of the core (loads off the backbone, or no
 /// equilibrium with them) can only mean the solution is not one of this
 /// model: it is reported as a `solution` error.
-fn analysis<'a>(py: Python<'_>, model: &'a Arc<Model>, sol: &'a PyStaticSolution) -> PyResult<SensitivityAnalysis<'a>> {
+fn analysis<'a>(
+    py: Python<'_>,
+    model: &'a Arc<ModelHandle>,
+    sol: &'a PyStaticSolution,
+) -> PyResult<SensitivityAnalysis<'a>> {
     check_solution(model, sol)?;
     SensitivityAnalysis::new(model, &sol.solution, &sol.loads).map_err(|e| match e {
         CoreError::InvalidArgument { argument, message } if argument == "loads" => PyValueError::new_err(format!(
@@ -118,7 +122,7 @@ fn analysis<'a>(py: Python<'_>, model: &'a Arc<Model>, sol: &'a PyStaticSolution
 /// The sensitivity ellipsoids of `variant` at the arc lengths `at` (m) in `frame`.
 pub(crate) fn sensitivities(
     py: Python<'_>,
-    model: &Arc<Model>,
+    model: &Arc<ModelHandle>,
     solution: &PyStaticSolution,
     at: &Bound<'_, PyAny>,
     variant: &str,
@@ -142,7 +146,7 @@ pub(crate) fn sensitivities(
 /// dS (M12, m) of an extra `force` (N, in `frame`) at arc length `at` (m).
 pub(crate) fn strain_sensitivity(
     py: Python<'_>,
-    model: &Arc<Model>,
+    model: &Arc<ModelHandle>,
     solution: &PyStaticSolution,
     at: f64,
     force: &Bound<'_, PyAny>,
@@ -170,7 +174,7 @@ fn sweep_out(py: Python<'_>, s: StrainSweep) -> SweepOut<'_> {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_direction<'py>(
     py: Python<'py>,
-    model: &Arc<Model>,
+    model: &Arc<ModelHandle>,
     solution: &PyStaticSolution,
     at: f64,
     e1: &Bound<'py, PyAny>,
@@ -192,7 +196,7 @@ pub(crate) fn sweep_direction<'py>(
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_magnitude<'py>(
     py: Python<'py>,
-    model: &Arc<Model>,
+    model: &Arc<ModelHandle>,
     solution: &PyStaticSolution,
     at: f64,
     direction: &Bound<'py, PyAny>,
@@ -217,7 +221,7 @@ pub(crate) type CommandOut<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn command<'py>(
     py: Python<'py>,
-    model: &Arc<Model>,
+    model: &Arc<ModelHandle>,
     at: f64,
     target: &Bound<'py, PyAny>,
     loads: &[LoadSpec],
