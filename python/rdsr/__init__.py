@@ -27,13 +27,15 @@ from rdsr import study
 from rdsr._core import ConvergenceError, Estimate, RobotFileError, Sensitivity, StaticSolution
 from rdsr._core import __version__ as _core_version
 from rdsr.estimation import Estimator, Tracker
-from rdsr.model import FRAMES, VARIANTS, Model, PointForce, TipCommand
+from rdsr.model import BASES, FRAMES, VARIANTS, Basis, Model, PointForce, TipCommand
 
 __version__ = _core_version
 
 __all__ = [
+    "BASES",
     "FRAMES",
     "VARIANTS",
+    "Basis",
     "ConvergenceError",
     "Estimate",
     "Estimator",

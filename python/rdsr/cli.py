@@ -56,6 +56,58 @@ def _floats(text: str) -> list[float]:
         ) from None
 
 
+def _orders(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated integers, got {text!r}"
+        ) from None
+    if not values or any(v < 0 for v in values):
+        raise argparse.ArgumentTypeError(f"expected integers >= 0, got {text!r}")
+    return values
+
+
+def _basis_study(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from rdsr import basis_study
+    from rdsr.model import BASES, PAPER_ROBOT, all_strains
+
+    if args.robot is None:
+        from importlib import resources
+
+        text = resources.files("rdsr").joinpath("robots", PAPER_ROBOT).read_text(encoding="utf-8")
+    else:
+        Model.from_toml(args.robot)  # a bad file is a named error before any work
+        with open(args.robot, encoding="utf-8") as f:
+            text = f.read()
+    if any(i < 1 for i in args.intervals):
+        raise ValueError(f"--intervals: expected integers >= 1, got {args.intervals}")
+    candidates = [("paper", BASES["paper"])] + [
+        (f"all6-o{o}", all_strains(o, i)) for o in args.orders for i in args.intervals
+    ]
+    reference = all_strains(args.reference_order, args.reference_intervals)
+    t0 = time.perf_counter()
+    if args.workers > 1:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            study = basis_study.run(
+                text, candidates, reference, executor=pool,
+                tip_tolerance=args.tip_tol, sensor_tolerance=args.sensor_tol,
+            )
+    else:
+        study = basis_study.run(
+            text, candidates, reference,
+            tip_tolerance=args.tip_tol, sensor_tolerance=args.sensor_tol,
+        )
+    print(study.table())
+    print(f"({time.perf_counter() - t0:.1f} s)")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(basis_study.summary(study), f, indent=2)
+    return 0 if study.converged() is not None else 1
+
+
 def _demo(args: argparse.Namespace) -> int:
     model = Model.paper()
     g = model.gravity
@@ -451,6 +503,27 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)"
     )
     demo.set_defaults(func=_demo_all)
+    bst = sub.add_parser(
+        "basis-study",
+        help="which strain basis a robot needs: candidates against a much richer reference",
+    )
+    bst.add_argument("robot", nargs="?", help="robot file (TOML); default: the paper robot")
+    bst.add_argument("--orders", type=_orders, default=[2, 3, 4, 5, 6, 7, 8], metavar="2,3,...",
+                     help="orders of the all-six-strain candidates (default 2..8)")
+    bst.add_argument("--intervals", type=_orders, default=[8, 16, 32], metavar="8,16,...",
+                     help="Magnus intervals of the candidates (default 8,16,32)")
+    bst.add_argument("--reference-order", type=int, default=10, metavar="N",
+                     help="order of the all-six-strain reference (default 10)")
+    bst.add_argument("--reference-intervals", type=int, default=64, metavar="N",
+                     help="intervals of the reference (default 64)")
+    bst.add_argument("--tip-tol", type=float, default=1e-6, metavar="M",
+                     help="tip tolerance of 'converged', m (default 1e-6)")
+    bst.add_argument("--sensor-tol", type=float, default=1e-6, metavar="M",
+                     help="sensor-length tolerance of 'converged', m (default 1e-6)")
+    bst.add_argument("--workers", type=int, default=1, metavar="N",
+                     help="worker processes (default 1)")
+    bst.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    bst.set_defaults(func=_basis_study)
     conf = sub.add_parser("configurations", help="solve the paper's configurations S1..S7")
     conf.set_defaults(func=_demo)
     est = sub.add_parser("estimate", help="estimate shape and forces for every row of a log")

@@ -58,6 +58,102 @@ def _limits(limits: Mapping[str, int] | None) -> dict[str, int] | None:
     return out
 
 
+class Basis(NamedTuple):
+    """A strain basis for every soft link of a robot.
+
+    Attributes:
+        strain: polynomial order per active strain component (``torsion``,
+            ``bend_y``, ``bend_z``, ``elongation``, ``shear_y``, ``shear_z``);
+            an absent component is inactive (held at its straight, unstretched value).
+        intervals: Magnus intervals per soft link.
+    """
+
+    strain: Mapping[str, int]
+    intervals: int
+
+    @property
+    def label(self) -> str:
+        """E.g. ``"torsion 4, bend_y 4, ..., 16 intervals"``."""
+        comps = ", ".join(f"{c} {o}" for c, o in self.strain.items())
+        return f"{comps}, {self.intervals} intervals"
+
+
+STRAIN_COMPONENTS: tuple[str, ...] = (
+    "torsion",
+    "bend_y",
+    "bend_z",
+    "elongation",
+    "shear_y",
+    "shear_z",
+)
+
+
+def all_strains(order: int, intervals: int) -> Basis:
+    """The basis with all six strain components at ``order`` and ``intervals`` per link."""
+    return Basis({c: order for c in STRAIN_COMPONENTS}, intervals)
+
+
+#: Named bases (``basis=`` of :meth:`Model.paper`, :meth:`Model.from_toml` and
+#: :meth:`Model.from_toml_str`). ``"paper"``: the paper's, bending and elongation
+#: only (18 coordinates on the bundled robot); it is off by up to about a
+#: centimetre at the tip of the bundled soft arm because that silicone is soft in
+#: torsion and shear. ``"converged"``: the smallest basis that keeps the bundled
+#: robot's tip within 1 um and every sensor length within 1e-3 mm of a much richer
+#: basis over the paper's configurations S1..S7, unloaded and with 2 N tip forces
+#: (chosen by :func:`rdsr.basis_study.run`, ``rdsr basis-study``; see
+#: docs/basis.md). For another robot, run that study on its file.
+BASES: Mapping[str, Basis] = {
+    "paper": Basis({"bend_y": 3, "bend_z": 3, "elongation": 0}, 8),
+    "converged": all_strains(7, 32),
+}
+
+BasisArg = Union[None, str, Basis, Mapping[str, object]]
+
+
+def _basis(basis: BasisArg) -> Basis | None:
+    """``basis`` resolved to a :class:`Basis` (None: keep the file's own)."""
+    if basis is None:
+        return None
+    if isinstance(basis, str):
+        if basis not in BASES:
+            choices = ", ".join(repr(b) for b in BASES)
+            raise ValueError(f"basis: expected one of {choices} or a Basis, got {basis!r}")
+        return BASES[basis]
+    if isinstance(basis, Basis):
+        b = basis
+    elif isinstance(basis, Mapping) and set(basis) == {"strain", "intervals"}:
+        b = Basis(basis["strain"], basis["intervals"])  # type: ignore[arg-type]
+    else:
+        raise TypeError(
+            "basis: expected None, a name, a Basis or a mapping with keys 'strain' and "
+            f"'intervals', got {basis!r}"
+        )
+    if not isinstance(b.strain, Mapping) or not b.strain:
+        raise ValueError(
+            f"basis.strain: expected a non-empty mapping of component to order, got {b.strain!r}"
+        )
+    for c, o in b.strain.items():
+        if c not in STRAIN_COMPONENTS:
+            raise ValueError(
+                f"basis.strain: unknown component {c!r}; expected one of {STRAIN_COMPONENTS}"
+            )
+        if isinstance(o, bool) or not isinstance(o, int) or o < 0:
+            raise ValueError(f"basis.strain[{c!r}]: expected an order (int >= 0), got {o!r}")
+    if isinstance(b.intervals, bool) or not isinstance(b.intervals, int) or b.intervals < 1:
+        raise ValueError(f"basis.intervals: expected an int >= 1, got {b.intervals!r}")
+    return Basis(dict(b.strain), b.intervals)
+
+
+def with_basis(text: str, basis: BasisArg) -> str:
+    """The robot file ``text`` with every soft link's basis replaced by ``basis``
+    (a name of :data:`BASES`, a :class:`Basis`, or None for the text unchanged).
+    Everything else is kept; the result has no comments."""
+    b = _basis(basis)
+    if b is None:
+        return text
+    return _core.robot_file_with_basis(text, dict(b.strain), b.intervals)
+
+
 #: Linearisations of the sensitivity ellipsoid (docs/method.md section 6): the
 #: paper's (M11, actuator forces fixed), actuators locked at their lengths, and
 #: the exact derivative of the forward problem.
@@ -181,18 +277,27 @@ class Model:
     # ------------------------------------------------------------ loading ----
 
     @classmethod
-    def paper(cls) -> Model:
+    def paper(cls, basis: BasisArg = "paper") -> Model:
         """The two-module rod-driven arm of the paper (bundled ``robots/rdsr_2module.toml``).
 
         Its unpublished parameters (rod angles, sensor placement, density) are
         assumptions stated in the file.
+
+        Args:
+            basis: ``"paper"`` (the paper's 18-coordinate basis, bending and
+                elongation only, as in the file), ``"converged"`` (all six strains,
+                converged for this soft material; see :data:`BASES`) or a :class:`Basis`.
         """
         text = resources.files("rdsr").joinpath("robots", PAPER_ROBOT).read_text(encoding="utf-8")
-        return cls(_core.Model.from_toml_str(text))
+        return cls.from_toml_str(text, basis=basis)
 
     @classmethod
     def from_toml(
-        cls, path: str | os.PathLike[str], *, limits: Mapping[str, int] | None = None
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        limits: Mapping[str, int] | None = None,
+        basis: BasisArg = None,
     ) -> Model:
         """Reads a robot file.
 
@@ -201,6 +306,8 @@ class Model:
             limits: size limits overriding :data:`DEFAULT_LIMITS` (any subset of its
                 keys: ``max_dof``, ``max_unknowns``, ``max_segments``, ``max_length_points``,
                 ``max_dense_bytes``, ``max_bytes``; bytes in bytes).
+            basis: None (the file's own basis), a name of :data:`BASES` or a
+                :class:`Basis` replacing the basis of every soft link.
 
         Raises:
             rdsr.RobotFileError: the file is invalid, not UTF-8 (the message names
@@ -208,13 +315,22 @@ class Model:
                 the sizes it would need).
             OSError: the file cannot be read.
         """
-        return cls(_core.Model.from_toml(os.fspath(path), _limits(limits)))
+        b = _basis(basis)
+        model = cls(_core.Model.from_toml(os.fspath(path), _limits(limits)))
+        if b is None:
+            return model
+        # The file is valid UTF-8 TOML (the core read it): replace its basis.
+        with open(os.fspath(path), encoding="utf-8") as f:
+            text = f.read()
+        return cls.from_toml_str(text, limits=limits, basis=b)
 
     @classmethod
-    def from_toml_str(cls, text: str, *, limits: Mapping[str, int] | None = None) -> Model:
-        """Parses a robot file given as text; ``limits`` as in :meth:`from_toml`.
-        Raises :class:`rdsr.RobotFileError`."""
-        return cls(_core.Model.from_toml_str(text, _limits(limits)))
+    def from_toml_str(
+        cls, text: str, *, limits: Mapping[str, int] | None = None, basis: BasisArg = None
+    ) -> Model:
+        """Parses a robot file given as text; ``limits`` and ``basis`` as in
+        :meth:`from_toml`. Raises :class:`rdsr.RobotFileError`."""
+        return cls(_core.Model.from_toml_str(with_basis(text, basis), _limits(limits)))
 
     # --------------------------------------------------------- properties ----
 
@@ -227,6 +343,19 @@ class Model:
     def n_dof(self) -> int:
         """Number of generalised (strain) coordinates."""
         return self._core.n_dof
+
+    @property
+    def basis(self) -> str:
+        """The strain basis in words: per soft link its active components with
+        their orders and its Magnus intervals, then the number of coordinates
+        (solutions and estimates carry the same text as ``.basis``)."""
+        return self._core.basis
+
+    @property
+    def strain_orders(self) -> list[tuple[str, dict[str, int], int]]:
+        """Per soft link: (name, {component: order} of the active strain
+        components, Magnus intervals)."""
+        return self._core.strain_orders
 
     @property
     def n_actuators(self) -> int:

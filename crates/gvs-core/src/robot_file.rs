@@ -288,3 +288,43 @@ pub enum ArcLength {
     /// A named point: only `"tip"` is known.
     Named(String),
 }
+
+/// A strain basis for every soft link of a robot file: the polynomial order of
+/// each active strain component (absent = inactive, held at its reference
+/// value) and the Magnus intervals per link.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BasisChoice {
+    /// Order per component name (`torsion`, `bend_y`, `bend_z`, `elongation`,
+    /// `shear_y`, `shear_z`).
+    pub strain: BTreeMap<String, usize>,
+    /// Magnus intervals per soft link.
+    pub intervals: usize,
+}
+
+/// The robot file `text` with its basis replaced by `basis`: every soft link's
+/// `strain` table set to `basis.strain` and its own `intervals` removed, and
+/// `discretization.intervals` set to `basis.intervals`; everything else (links,
+/// actuators, sensors, materials) unchanged. The result is TOML text (without
+/// the original comments). Component names and orders are checked when a model
+/// is built from it; a text that is not a TOML table is a
+/// [`crate::Error::RobotFile`].
+pub fn with_basis(text: &str, basis: &BasisChoice) -> crate::Result<String> {
+    let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| crate::Error::robot("<file>", e.message()))?;
+    let strain: toml::Table = basis.strain.iter().map(|(k, &v)| (k.clone(), toml::Value::Integer(v as i64))).collect();
+    if let Some(toml::Value::Array(links)) = doc.get_mut("links") {
+        for link in links.iter_mut() {
+            if let toml::Value::Table(t) = link {
+                if t.get("type").and_then(toml::Value::as_str) == Some("soft") {
+                    t.insert("strain".into(), toml::Value::Table(strain.clone()));
+                    t.remove("intervals");
+                }
+            }
+        }
+    }
+    let disc = doc.entry("discretization").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let toml::Value::Table(disc) = disc else {
+        return Err(crate::Error::robot("discretization", "expected a table"));
+    };
+    disc.insert("intervals".into(), toml::Value::Integer(basis.intervals as i64));
+    toml::to_string(&doc).map_err(|e| crate::Error::robot("<file>", e.to_string()))
+}

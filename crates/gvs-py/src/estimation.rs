@@ -708,6 +708,12 @@ impl PyEstimate {
         self.model.name.clone()
     }
 
+    /// The strain basis of the model it was estimated on, in words (see `Model.basis`).
+    #[getter]
+    fn basis(&self) -> String {
+        crate::basis_description(&self.model)
+    }
+
     /// Pickling: the model, the estimator's settings and every field (see `pickling`).
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         crate::pickling::reduce_estimate(py, &self.model, &self.settings, &self.estimate)

@@ -222,6 +222,61 @@ fn model_limits(d: Option<&Bound<'_, PyDict>>) -> PyResult<gvs_core::Limits> {
     Ok(limits)
 }
 
+/// The basis of a model in words: per soft link its active strain components
+/// with their orders and its Magnus intervals, then the number of coordinates,
+/// e.g. `"module1: bend_y 3, bend_z 3, elongation 0, 8 intervals; ...; 18 DOF"`.
+pub(crate) fn basis_description(model: &gvs_core::Model) -> String {
+    let mut parts = Vec::new();
+    for (name, orders, intervals) in strain_orders(model) {
+        let comps: Vec<String> = orders.iter().map(|(c, o)| format!("{c} {o}")).collect();
+        parts.push(format!("{name}: {}, {intervals} intervals", comps.join(", ")));
+    }
+    parts.push(format!("{} DOF", model.n_dof));
+    parts.join("; ")
+}
+
+/// A soft link's name, its active strain components with their orders, its intervals.
+type LinkBasis = (String, Vec<(&'static str, usize)>, usize);
+
+/// Per soft link: its name, (component, order) of each active strain component
+/// in the order torsion, bend_y, bend_z, elongation, shear_y, shear_z, and its
+/// Magnus intervals.
+fn strain_orders(model: &gvs_core::Model) -> Vec<LinkBasis> {
+    model
+        .links
+        .iter()
+        .filter_map(|l| match &l.kind {
+            LinkKind::Soft(soft) => {
+                let orders = gvs_core::basis::COMPONENT_NAMES
+                    .iter()
+                    .zip(soft.basis.orders)
+                    .filter_map(|(c, o)| o.map(|o| (*c, o)))
+                    .collect();
+                Some((l.name.clone(), orders, soft.intervals))
+            }
+            LinkKind::Rigid(_) => None,
+        })
+        .collect()
+}
+
+/// The robot file `text` (TOML) with the basis of every soft link replaced:
+/// `strain` maps component names (torsion, bend_y, bend_z, elongation,
+/// shear_y, shear_z) to polynomial orders (absent = inactive), `intervals` is
+/// the number of Magnus intervals per soft link. Everything else is kept; the
+/// result has no comments. Component names are checked when a model is built.
+#[pyfunction]
+fn robot_file_with_basis(
+    py: Python<'_>,
+    text: &str,
+    strain: std::collections::BTreeMap<String, usize>,
+    intervals: usize,
+) -> PyResult<String> {
+    guard(|| {
+        gvs_core::robot_file::with_basis(text, &gvs_core::robot_file::BasisChoice { strain, intervals })
+            .map_err(|e| map_error(py, e))
+    })
+}
+
 /// The default size limits of a model (`gvs_core::Limits`): dict of field name to int.
 #[pyfunction]
 fn default_limits() -> Vec<(&'static str, usize)> {
@@ -506,6 +561,20 @@ impl PyModel {
             .collect()
     }
 
+    /// The strain basis in words (per soft link: components, orders,
+    /// intervals; then the number of coordinates).
+    #[getter]
+    fn basis(&self) -> String {
+        basis_description(&self.model)
+    }
+
+    /// Per soft link: (name, {component: order} of the active strain
+    /// components, Magnus intervals).
+    #[getter]
+    fn strain_orders(&self) -> Vec<(String, std::collections::BTreeMap<&'static str, usize>, usize)> {
+        strain_orders(&self.model).into_iter().map(|(n, o, i)| (n, o.into_iter().collect(), i)).collect()
+    }
+
     /// Start and end arc lengths of each actuator along the backbone, m, shape (n_actuators, 2).
     #[getter]
     fn actuator_spans<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
@@ -742,6 +811,12 @@ impl PyStaticSolution {
         PyArray1::from_slice(py, self.solution.gravity.as_slice())
     }
 
+    /// The strain basis of the model it was solved on, in words (see `Model.basis`).
+    #[getter]
+    fn basis(&self) -> String {
+        basis_description(&self.model)
+    }
+
     /// Always True: a solve that does not converge raises ConvergenceError.
     #[getter]
     fn converged(&self) -> bool {
@@ -909,6 +984,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyStaticSolution>()?;
     m.add("RobotFileError", py.get_type::<RobotFileError>())?;
     m.add_function(wrap_pyfunction!(default_limits, m)?)?;
+    m.add_function(wrap_pyfunction!(robot_file_with_basis, m)?)?;
     m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
     estimation::register(m)?;
     sensitivity::register(m)?;
