@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Sets up everything the project needs on a fresh machine (python3.11, pip and
 # cargo present): a virtualenv in .venv with numpy, pytest, ruff, matplotlib,
-# maturin and mcap/mcap-ros2-support (MCAP logs), and the rdsr package with its
-# Rust extension (rdsr._core) built in release mode and installed in editable mode.
+# maturin, mcap/mcap-ros2-support (MCAP logs), dask/distributed (the executor
+# tests), and the rdsr package with its Rust extension (rdsr._core) built in
+# release mode and installed in editable mode.
 #
 # Idempotent and quick when already done: packages are reinstalled only when
 # the list below changes, the extension is rebuilt only when a Rust source,
@@ -15,7 +16,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 VENV="$ROOT/.venv"
-PACKAGES=("numpy" "pytest" "ruff" "matplotlib" "maturin>=1.16,<2" "mcap>=1.1" "mcap-ros2-support>=0.5")
+PACKAGES=("numpy" "pytest" "ruff" "matplotlib" "maturin>=1.16,<2" "mcap>=1.1" "mcap-ros2-support>=0.5" "dask" "distributed")
 
 if [[ ! -x "$VENV/bin/python" ]]; then
     PY="${RDSR_PYTHON:-}"

@@ -199,6 +199,36 @@ class Estimator:
         """
         return self._core.estimate(actuator_lengths, sensor_lengths, start)
 
+    def estimate_many(
+        self,
+        actuator_lengths: ArrayLike,
+        sensor_lengths: ArrayLike,
+        *,
+        return_errors: bool = False,
+    ) -> list[Estimate | Exception]:
+        """Estimates many samples at once, on every core.
+
+        Row ``i`` gives bitwise what a newly made estimator with these settings
+        returns for ``estimate(actuator_lengths[i], sensor_lengths[i])``: rows are
+        independent of each other and of their order (this estimator's memory of
+        its last good estimate, its restart point, is neither used nor changed).
+        The GIL is released once for the whole batch.
+
+        Args:
+            actuator_lengths: shape (k, n_actuators), m.
+            sensor_lengths: shape (k, n_sensors), m; masked sensors may hold NaN.
+            return_errors: False: the first failed row's error is raised (its
+                ``row`` attribute set); True: a failed row's entry is its exception
+                (a :class:`rdsr.ConvergenceError` carries the unconverged ``estimate``).
+
+        Returns:
+            k entries in row order: an :class:`Estimate` (check its ``status``), or
+            the row's exception with ``return_errors``.
+        """
+        return self._core.estimate_many(
+            actuator_lengths, sensor_lengths, return_errors=return_errors
+        )
+
     @property
     def model(self) -> Model:
         """The robot."""

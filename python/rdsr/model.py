@@ -447,6 +447,60 @@ class Model:
             max_section_turn=max_section_turn,
         )
 
+    def solve_many(
+        self,
+        actuations: ArrayLike,
+        loads: Iterable[PointForce] | Sequence[Iterable[PointForce]] = (),
+        gravity: ArrayLike | None = None,
+        *,
+        max_iterations: int | None = None,
+        max_time_s: float | None = None,
+        max_section_turn: float | None = None,
+        return_errors: bool = False,
+    ) -> list[StaticSolution | Exception]:
+        """Forward statics of many problems at once, on every core.
+
+        Row ``i`` gives bitwise the result of ``solve(actuations[i], loads_i,
+        gravity)`` (no warm start); the GIL is released once for the whole batch.
+
+        Args:
+            actuations: shape (k, n_actuators), per row as ``actuation`` of :meth:`solve`.
+            loads: one list of :class:`PointForce` for every row, or k lists (one per row).
+            gravity, max_iterations, max_time_s, max_section_turn: as in :meth:`solve`
+                (``max_time_s`` bounds each row).
+            return_errors: False: the first failed row's error is raised (its ``row``
+                attribute set); True: a failed row's entry is its exception.
+
+        Returns:
+            k entries in row order: a :class:`StaticSolution` per row (or the row's
+            exception with ``return_errors``).
+        """
+        acts = np.asarray(actuations, dtype=float)
+        if acts.ndim != 2:
+            raise ValueError(
+                f"actuations: expected shape (k, {self.n_actuators}), got {acts.shape}"
+            )
+        rows = list(loads)
+        if rows and not isinstance(rows[0], PointForce):
+            if len(rows) != acts.shape[0]:
+                raise ValueError(
+                    f"loads: expected one list of PointForce for all rows or {acts.shape[0]} "
+                    f"lists (one per row), got {len(rows)} lists"
+                )
+            per_row = [self._load_tuples(r) for r in rows]
+        else:
+            shared = self._load_tuples(rows)
+            per_row = [shared] * acts.shape[0]
+        return self._core.solve_many(
+            acts,
+            per_row,
+            gravity=gravity,
+            max_iterations=max_iterations,
+            max_time_s=max_time_s,
+            max_section_turn=max_section_turn,
+            return_errors=return_errors,
+        )
+
     # ----------------------------------------------------------- geometry ----
 
     def arc_length(self, at: ArcLength, argument: str = "at") -> float:

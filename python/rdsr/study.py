@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
 from typing import Any, Union
 
 import numpy as np
@@ -137,6 +138,9 @@ def noise_study(
     ds: Sequence[float] = NOISE_STUDY_DS,
     trials: int = 200,
     seed: int = 0,
+    *,
+    executor: Executor | None = None,
+    chunk_trials: int = 50,
 ) -> list[Row]:
     """The paper's simulated noise study (docs/method.md section 7) for one configuration and force.
 
@@ -158,6 +162,13 @@ def noise_study(
     (common random numbers: the rows differ by ``d`` alone). A trial whose
     estimate raises ``ValueError`` or :class:`rdsr.ConvergenceError` counts as
     a failure and is left out of the statistics.
+
+    Every trial is estimated independently, as a newly made estimator would
+    (:meth:`Estimator.estimate_many`, on every core): the result does not depend
+    on the order of the trials nor on where they run. With ``executor`` (any
+    ``concurrent.futures.Executor``: a process pool, or a Dask ``Client``'s
+    ``get_executor()``) the trials go out in chunks of ``chunk_trials``; the
+    result is identical to the serial run.
 
     Returns:
         One dict per bound, in the order of ``ds``, with keys ``ds`` (m),
@@ -181,6 +192,8 @@ def noise_study(
     r_true = truth.frames([x])[0, :3, :3]
     ya, ys = truth.actuator_lengths, truth.sensor_lengths
     unit = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(int(trials), ys.shape[0]))
+    if isinstance(chunk_trials, bool) or not isinstance(chunk_trials, int) or chunk_trials < 1:
+        raise ValueError(f"chunk_trials: expected an integer >= 1, got {chunk_trials!r}")
     rows: list[Row] = []
     for d in bounds:
         estimator = Estimator(model, force_points=[x], sensor_sigma=d / math.sqrt(3.0))
@@ -188,16 +201,13 @@ def noise_study(
             predicted = estimator.estimate(ya, ys).force_std_local[0]
         except (ValueError, ConvergenceError):
             predicted = np.full(3, np.nan)
-        errors = []
-        failures = 0
-        for u in unit:
-            noisy = ys + d * u
-            try:
-                e = estimator.estimate(ya, noisy)
-            except (ValueError, ConvergenceError):
-                failures += 1
-                continue
-            errors.append(r_true.T @ e.forces[0] - fl)
+        noisy = ys + d * unit
+        chunks = [noisy[i : i + chunk_trials] for i in range(0, len(noisy), chunk_trials)]
+        tasks = [(estimator, ya, c) for c in chunks]
+        parts = map(_noise_chunk, tasks) if executor is None else executor.map(_noise_chunk, tasks)
+        forces = [f for part in parts for f in part]
+        errors = [r_true.T @ f - fl for f in forces if f is not None]
+        failures = sum(f is None for f in forces)
         err = np.array(errors).reshape(-1, 3)
         n = len(err)
         mean = err.mean(axis=0) if n else np.full(3, np.nan)
@@ -212,18 +222,39 @@ def noise_study(
     return rows
 
 
-def paper_noise_study(trials: int = 200, seed: int = 0, model: Model | None = None) -> list[Row]:
+def _noise_chunk(
+    task: tuple[Estimator, NDArray[np.float64], NDArray[np.float64]],
+) -> list[NDArray[np.float64] | None]:
+    """The estimated force (global frame, N) of each noisy sensor row of a chunk,
+    None where the estimate failed (each row as by a newly made estimator)."""
+    estimator, ya, noisy = task
+    out: list[NDArray[np.float64] | None] = []
+    entries = estimator.estimate_many(np.tile(ya, (len(noisy), 1)), noisy, return_errors=True)
+    for e in entries:
+        out.append(None if isinstance(e, Exception) else np.asarray(e.forces[0]))
+    return out
+
+
+def paper_noise_study(
+    trials: int = 200,
+    seed: int = 0,
+    model: Model | None = None,
+    *,
+    executor: Executor | None = None,
+) -> list[Row]:
     """:func:`noise_study` for the paper's four cases: 2 N along x_l and along
     z_l at the tip of S4 and of S5, ds = 0.2, 0.6, 1.0 mm (bundled paper robot
     unless ``model`` is given). Each row also has ``configuration`` and
-    ``axis`` (``"x_l"`` or ``"z_l"``, the loaded axis)."""
+    ``axis`` (``"x_l"`` or ``"z_l"``, the loaded axis). ``executor`` as in
+    :func:`noise_study` (the result does not depend on it)."""
     model = Model.paper() if model is None else model
     out: list[Row] = []
     for config, axis in NOISE_STUDY_REPORTED:
         force = np.zeros(3)
         force[0 if axis == "x_l" else 2] = NOISE_STUDY_FORCE
         rows = noise_study(
-            model, CONFIGURATIONS[config], force, "tip", NOISE_STUDY_DS, trials, seed
+            model, CONFIGURATIONS[config], force, "tip", NOISE_STUDY_DS, trials, seed,
+            executor=executor,
         )
         out.extend({"configuration": config, "axis": axis, **row} for row in rows)
     return out

@@ -2,6 +2,8 @@
 #![warn(missing_docs)]
 
 pub mod basis;
+#[cfg(feature = "parallel")]
+pub mod batch;
 pub mod error;
 pub mod estimation;
 pub mod inverse;

@@ -29,7 +29,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
 use crate::{
-    guard, guard_core, map_error, shape_str, vector, ConvergenceError, ModelHandle, PyModel, PyStaticSolution,
+    batch_entry, guard, guard_core, map_error, matrix_rows, shape_str, vector, ConvergenceError, ModelHandle, PyModel,
+    PyStaticSolution,
 };
 
 /// Registers the estimation classes in `rdsr._core`.
@@ -279,6 +280,52 @@ impl PyEstimator {
             let estimator = &self.estimator;
             let outcome = py.detach(|| guard_core(|| lock(estimator).estimate(&ya, &ys, start_est)));
             finish(py, outcome, &self.model, &self.settings)
+        })
+    }
+
+    /// Estimates many samples at once, on every core, the GIL released once for
+    /// the batch. Each row is estimated as a newly made estimator with these
+    /// settings would estimate it with no start (`Estimator(same settings)
+    /// .estimate(actuator_lengths[i], sensor_lengths[i])`, bitwise the same): rows
+    /// are independent of each other and of their order (this estimator's memory
+    /// of its last good estimate is neither used nor changed). actuator_lengths:
+    /// (k, n_actuators), sensor_lengths: (k, n_sensors), m (masked sensors may
+    /// hold NaN). Returns k entries in row order: an Estimate, or with
+    /// return_errors=True the row's exception (`row` set; a ConvergenceError
+    /// carries `estimate`); without it the first failed row's error is raised.
+    #[pyo3(signature = (actuator_lengths, sensor_lengths, return_errors=false))]
+    fn estimate_many(
+        &self,
+        py: Python<'_>,
+        actuator_lengths: &Bound<'_, PyAny>,
+        sensor_lengths: &Bound<'_, PyAny>,
+        return_errors: bool,
+    ) -> PyResult<Vec<Py<PyAny>>> {
+        guard(|| {
+            let ya = matrix_rows("actuator_lengths", actuator_lengths, self.model.actuators.len(), false)?;
+            let ys = matrix_rows("sensor_lengths", sensor_lengths, self.model.sensors.len(), false)?;
+            if ya.len() != ys.len() {
+                return Err(PyValueError::new_err(format!(
+                    "sensor_lengths: expected {} rows (one per row of actuator_lengths), got {}",
+                    ya.len(),
+                    ys.len()
+                )));
+            }
+            let samples: Vec<(&[f64], &[f64])> =
+                ya.iter().zip(&ys).map(|(a, s)| (a.as_slice(), s.as_slice())).collect();
+            let core: &gvs_core::Model = &self.model;
+            let settings: &EstimatorSettings = &self.settings;
+            let results = py
+                .detach(|| guard_core(|| gvs_core::batch::estimate_many(core, settings, &samples)))
+                .map_err(|what| PyRuntimeError::new_err(format!("internal error in gvs-core: {what}")))?;
+            results
+                .into_iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let r = finish(py, Ok(r), &self.model, &self.settings).and_then(|e| Ok(Py::new(py, e)?.into_any()));
+                    batch_entry(py, i, r, return_errors)
+                })
+                .collect()
         })
     }
 

@@ -147,6 +147,79 @@ pub(crate) fn vector3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vector3<f6
     Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
+/// Rows of a float array of shape `(k, ncols)`; with `finite`, every entry must be
+/// finite (else the error names the row and column).
+pub(crate) fn matrix_rows(name: &str, obj: &Bound<'_, PyAny>, ncols: usize, finite: bool) -> PyResult<Vec<Vec<f64>>> {
+    let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj.extract().map_err(|e: PyErr| {
+        PyValueError::new_err(format!("{name}: expected an array of floats of shape (k, {ncols}): {e}"))
+    })?;
+    let shape = arr.shape();
+    if shape.len() != 2 || shape[1] != ncols {
+        return Err(PyValueError::new_err(format!("{name}: expected shape (k, {ncols}), got {}", shape_str(shape))));
+    }
+    let a = arr.as_array();
+    let rows: Vec<Vec<f64>> = a.outer_iter().map(|r| r.iter().copied().collect()).collect();
+    if finite {
+        for (i, r) in rows.iter().enumerate() {
+            if let Some(j) = r.iter().position(|x| !x.is_finite()) {
+                return Err(PyValueError::new_err(format!("{name}[{i}, {j}]: not finite ({})", r[j])));
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// The solver options of `solve` and `solve_many`, each checked.
+fn solve_options(
+    max_iterations: Option<usize>,
+    max_time_s: Option<f64>,
+    max_section_turn: Option<f64>,
+) -> PyResult<SolveOptions> {
+    let mut opts = SolveOptions::default();
+    if let Some(n) = max_iterations {
+        if n == 0 {
+            return Err(PyValueError::new_err("max_iterations: must be >= 1, got 0"));
+        }
+        opts.max_iterations = n;
+    }
+    if let Some(t) = max_time_s {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(PyValueError::new_err(format!("max_time_s: must be a finite number > 0, got {t}")));
+        }
+        opts.max_time_s = t;
+    }
+    if let Some(t) = max_section_turn {
+        if t.is_nan() || t <= 0.0 {
+            return Err(PyValueError::new_err(format!(
+                "max_section_turn: must be an angle > 0 in rad (or inf), got {t}"
+            )));
+        }
+        opts.max_section_turn = t;
+    }
+    Ok(opts)
+}
+
+/// A batch entry: the result, or its error as an exception object with
+/// `row` set (with `return_errors`), or the first error raised.
+pub(crate) fn batch_entry(
+    py: Python<'_>,
+    row: usize,
+    result: PyResult<Py<PyAny>>,
+    return_errors: bool,
+) -> PyResult<Py<PyAny>> {
+    match result {
+        Ok(v) => Ok(v),
+        Err(err) => {
+            let _ = err.value(py).setattr("row", row);
+            if return_errors {
+                Ok(err.into_value(py).into_any())
+            } else {
+                Err(err)
+            }
+        }
+    }
+}
+
 fn finite_scalar(name: &str, v: f64) -> PyResult<f64> {
     if v.is_finite() {
         Ok(v)
@@ -493,27 +566,7 @@ impl PyModel {
             let actuation = vector("actuation", actuation, Some(model.actuators.len()))?;
             let specs = load_specs(&loads)?;
             let gravity = gravity.map(|g| vector3("gravity", g)).transpose()?;
-            let mut opts = SolveOptions::default();
-            if let Some(n) = max_iterations {
-                if n == 0 {
-                    return Err(PyValueError::new_err("max_iterations: must be >= 1, got 0"));
-                }
-                opts.max_iterations = n;
-            }
-            if let Some(t) = max_time_s {
-                if !(t.is_finite() && t > 0.0) {
-                    return Err(PyValueError::new_err(format!("max_time_s: must be a finite number > 0, got {t}")));
-                }
-                opts.max_time_s = t;
-            }
-            if let Some(t) = max_section_turn {
-                if t.is_nan() || t <= 0.0 {
-                    return Err(PyValueError::new_err(format!(
-                        "max_section_turn: must be an angle > 0 in rad (or inf), got {t}"
-                    )));
-                }
-                opts.max_section_turn = t;
-            }
+            let opts = solve_options(max_iterations, max_time_s, max_section_turn)?;
             let start_sol = start.as_ref().map(|s| &s.get().solution);
             if let Some(s) = start_sol {
                 if s.model_name != model.name || s.q.len() != model.n_dof {
@@ -540,6 +593,68 @@ impl PyModel {
                 Ok(Err(e)) => Err(map_error(py, e)),
                 Err(what) => Err(PyRuntimeError::new_err(format!("internal error in gvs-core: {what}"))),
             }
+        })
+    }
+
+    /// Forward statics of many problems at once, on every core, the GIL released
+    /// once for the batch. Each row is solved from the straight arm exactly as
+    /// `solve(actuations[i], loads[i], gravity)` without a start (bitwise the same
+    /// result). actuations: (k, n_actuators). loads: k lists of (at_m, force (3,) N,
+    /// moment (3,) N m), global frame. gravity, max_iterations, max_time_s (per
+    /// row), max_section_turn: as in `solve`. Returns k entries in row order: a
+    /// StaticSolution, or with return_errors=True the row's exception (its `row`
+    /// attribute set); without it the first failed row's error is raised (with `row`).
+    #[pyo3(signature = (actuations, loads, gravity=None, max_iterations=None, max_time_s=None,
+                        max_section_turn=None, return_errors=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn solve_many<'py>(
+        &self,
+        py: Python<'py>,
+        actuations: &Bound<'py, PyAny>,
+        loads: Vec<Vec<Bound<'py, PyAny>>>,
+        gravity: Option<&Bound<'py, PyAny>>,
+        max_iterations: Option<usize>,
+        max_time_s: Option<f64>,
+        max_section_turn: Option<f64>,
+        return_errors: bool,
+    ) -> PyResult<Vec<Py<PyAny>>> {
+        guard(|| {
+            let model = &self.model;
+            let acts = matrix_rows("actuations", actuations, model.actuators.len(), true)?;
+            if loads.len() != acts.len() {
+                return Err(PyValueError::new_err(format!(
+                    "loads: expected {} lists (one per row of actuations), got {}",
+                    acts.len(),
+                    loads.len()
+                )));
+            }
+            let specs = loads
+                .iter()
+                .enumerate()
+                .map(|(i, l)| load_specs(l).map_err(|e| PyValueError::new_err(format!("loads[{i}]: {}", e.value(py)))))
+                .collect::<PyResult<Vec<_>>>()?;
+            let gravity = gravity.map(|g| vector3("gravity", g)).transpose()?;
+            let opts = solve_options(max_iterations, max_time_s, max_section_turn)?;
+            let jobs: Vec<gvs_core::batch::SolveJob<'_>> = acts
+                .iter()
+                .zip(&specs)
+                .map(|(a, l)| gvs_core::batch::SolveJob { actuation: a, loads: l, gravity })
+                .collect();
+            let core: &gvs_core::Model = model;
+            let results = py
+                .detach(|| guard_core(|| core.solve_many(&jobs, &opts)))
+                .map_err(|what| PyRuntimeError::new_err(format!("internal error in gvs-core: {what}")))?;
+            results
+                .into_iter()
+                .zip(specs.into_iter().zip(acts))
+                .enumerate()
+                .map(|(i, (r, (l, a)))| {
+                    let r = r
+                        .map_err(|e| map_error(py, e))
+                        .and_then(|sol| Ok(Py::new(py, PyStaticSolution::new(model, sol, l, a))?.into_any()));
+                    batch_entry(py, i, r, return_errors)
+                })
+                .collect()
         })
     }
 
