@@ -44,6 +44,9 @@ class StaticSolution:
     """The converged result of a forward solve."""
 
     @property
+    def basis(self) -> str:
+        """The strain basis of its model, in words (see Model.basis)."""
+    @property
     def q(self) -> NDArray[np.float64]:
         """Generalised coordinates, shape (n_dof,)."""
     @property
@@ -107,13 +110,21 @@ class Model:
     """A robot model built from a robot file (TOML)."""
 
     @staticmethod
-    def from_toml_str(text: str) -> Model: ...
+    def from_toml_str(text: str, limits: dict[str, int] | None = None) -> Model: ...
     @staticmethod
-    def from_toml(path: str | PathLike[str]) -> Model: ...
+    def from_toml(path: str | PathLike[str], limits: dict[str, int] | None = None) -> Model: ...
+    def __reduce__(self) -> tuple[object, tuple[str, dict[str, int]]]:
+        """Pickles as its robot file text and size limits."""
     @property
     def name(self) -> str: ...
     @property
     def n_dof(self) -> int: ...
+    @property
+    def basis(self) -> str:
+        """The strain basis in words (components, orders, intervals per soft link; DOF)."""
+    @property
+    def strain_orders(self) -> list[tuple[str, dict[str, int], int]]:
+        """Per soft link: (name, {component: order}, intervals)."""
     @property
     def actuator_names(self) -> list[str]: ...
     @property
@@ -144,6 +155,17 @@ class Model:
     ) -> StaticSolution:
         """Forward statics (stable equilibria connected to the start only); loads are
         (at_m, force (3,) N, moment (3,) N m), global."""
+    def solve_many(
+        self,
+        actuations: ArrayLike,
+        loads: Sequence[Sequence[tuple[float, ArrayLike, ArrayLike]]],
+        gravity: ArrayLike | None = None,
+        max_iterations: int | None = None,
+        max_time_s: float | None = None,
+        max_section_turn: float | None = None,
+        return_errors: bool = False,
+    ) -> list[StaticSolution | Exception]:
+        """Rows of actuations (k, n_actuators), one load list per row, on every core."""
     @property
     def links(self) -> list[tuple[str, str, float, float]]:
         """(name, "soft" or "rigid", start m, length m) per link, in chain order."""
@@ -264,6 +286,9 @@ class Estimate:
     """The result of one estimation, with its status (check ``status`` first)."""
 
     @property
+    def basis(self) -> str:
+        """The strain basis of its model, in words (see Model.basis)."""
+    @property
     def status(self) -> str:
         """ "ok", "misfit", "unobservable", "bound_active" or "not_converged"."""
     @property
@@ -372,6 +397,13 @@ class Estimator:
         start: Estimate | None = None,
     ) -> Estimate:
         """Length changes in m, shapes (n_actuators,) and (n_sensors,)."""
+    def estimate_many(
+        self,
+        actuator_lengths: ArrayLike,
+        sensor_lengths: ArrayLike,
+        return_errors: bool = False,
+    ) -> list[Estimate | Exception]:
+        """Rows (k, n_actuators) and (k, n_sensors), m, each as a fresh estimator, on every core."""
     @property
     def force_points(self) -> NDArray[np.float64]: ...
     @property
@@ -404,5 +436,7 @@ class Tracker:
     def reset(self) -> None:
         """The next sample starts from the zero-force solution."""
 
+def robot_file_with_basis(text: str, strain: dict[str, int], intervals: int) -> str:
+    """The robot file with every soft link's basis replaced (no comments kept)."""
 def _panic_for_test() -> None:
     """Panics inside the Rust guard (raises RuntimeError); for tests only."""
