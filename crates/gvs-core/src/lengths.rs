@@ -77,6 +77,65 @@ pub fn add_hessian(model: &Model, path: &LengthPath, q: &[f64], scale: f64, out:
     add_hessian_with(model, path, q, None, scale, out)
 }
 
+/// `H = C (I - t t^T) C^T / |t~|` of a length point with strain `xi` (6x6, strain space).
+#[inline]
+fn point_hessian(p: &LengthPoint, xi: &Vector6<f64>) -> Matrix6<f64> {
+    let tt = lin(xi) + ang(xi).cross(&p.d) + p.d_prime;
+    let norm = tt.norm();
+    let t = tt / norm;
+    let proj = (Matrix3::identity() - t * t.transpose()) / norm;
+    let dx = skew(&p.d);
+    // H = C P C^T with C = [dx; I].
+    let mut h = Matrix6::zeros();
+    h.fixed_view_mut::<3, 3>(0, 0).copy_from(&(dx * proj * dx.transpose()));
+    h.fixed_view_mut::<3, 3>(0, 3).copy_from(&(dx * proj));
+    h.fixed_view_mut::<3, 3>(3, 0).copy_from(&(proj * dx.transpose()));
+    h.fixed_view_mut::<3, 3>(3, 3).copy_from(&proj);
+    h
+}
+
+/// Adds `sum_k scales[k] d(B_k(q))/dq` over every path `paths[k]` with a non-zero
+/// scale to `out` (top-left n x n): the same sum as [`add_hessian_with`] per
+/// path, with the 6x6 point matrices first summed per length slot (`slot_h`, one
+/// per [`Model::length_slots`] entry, overwritten) so that the strain-space to
+/// coordinate scatter runs once per slot instead of once per path point.
+/// Strains come from [`slot_strains`] (`cache`).
+pub fn add_hessians_by_slot<'a>(
+    model: &Model,
+    paths: impl Iterator<Item = (&'a LengthPath, f64)>,
+    cache: &[Vector6<f64>],
+    slot_h: &mut [Matrix6<f64>],
+    out: &mut DMatrix<f64>,
+) {
+    for h in slot_h.iter_mut() {
+        *h = Matrix6::zeros();
+    }
+    for (path, scale) in paths {
+        if scale == 0.0 {
+            continue;
+        }
+        for p in &path.points {
+            slot_h[p.slot] += point_hessian(p, &cache[p.slot]) * (p.weight * scale);
+        }
+    }
+    let mut entries = [(0usize, 0.0f64); 6 * (crate::basis::MAX_ORDER + 1)];
+    for (slot, h) in model.length_slots.iter().zip(slot_h.iter()) {
+        if h.iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        let s = model.soft(slot.link).expect("length slots lie on soft links");
+        let n = s.basis.n_dof();
+        for (i, e) in entries.iter_mut().take(n).enumerate() {
+            *e = s.basis.column_entry(&slot.basis, i);
+        }
+        for (j, &(cj, vj)) in entries[..n].iter().enumerate() {
+            for (i, &(ci, vi)) in entries[..n].iter().enumerate() {
+                out[(s.dof_offset + i, s.dof_offset + j)] += h[(ci, cj)] * vi * vj;
+            }
+        }
+    }
+}
+
 /// [`add_hessian`] with strains from [`slot_strains`] (`cache`) when given.
 pub fn add_hessian_with(
     model: &Model,
@@ -89,17 +148,7 @@ pub fn add_hessian_with(
     for p in &path.points {
         let s = model.soft(p.link).expect("length points lie on soft links");
         let xi = strain_at(model, p, q, cache);
-        let tt = lin(&xi) + ang(&xi).cross(&p.d) + p.d_prime;
-        let norm = tt.norm();
-        let t = tt / norm;
-        let proj = (Matrix3::identity() - t * t.transpose()) / norm;
-        let dx = skew(&p.d);
-        // H = C P C^T with C = [dx; I].
-        let mut h = Matrix6::zeros();
-        h.fixed_view_mut::<3, 3>(0, 0).copy_from(&(dx * proj * dx.transpose()));
-        h.fixed_view_mut::<3, 3>(0, 3).copy_from(&(dx * proj));
-        h.fixed_view_mut::<3, 3>(3, 0).copy_from(&(proj * dx.transpose()));
-        h.fixed_view_mut::<3, 3>(3, 3).copy_from(&proj);
+        let h = point_hessian(p, &xi);
         let w = p.weight * scale;
         let n = s.basis.n_dof();
         let mut entries = [(0usize, 0.0f64); 6 * (crate::basis::MAX_ORDER + 1)];

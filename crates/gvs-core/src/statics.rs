@@ -7,10 +7,10 @@
 use crate::kinematics::{
     external_forces, external_forces_tangent, forward, ChainBuffer, ExternalTangentBuffer, PointLoad,
 };
-use crate::lengths::{add_gradient, add_gradient_with, add_hessian_with, slot_strains};
+use crate::lengths::{add_gradient, add_gradient_with, add_hessians_by_slot, slot_strains};
 use crate::model::{LengthPath, Model};
 use crate::scalar::Dual;
-use nalgebra::{DMatrix, Vector3, Vector6};
+use nalgebra::{DMatrix, Matrix6, Vector3, Vector6};
 
 /// Dual directions per pass of [`tangent_stiffness_dual`].
 pub const CHUNK: usize = 6;
@@ -36,6 +36,9 @@ pub struct StaticsBuffer {
     pub base_wrench: Vector6<f64>,
     /// Strains at the length-quadrature slots of the last evaluation.
     pub slot_strains: Vec<Vector6<f64>>,
+    /// Per length slot: the summed 6x6 actuator-force tangents (scratch of
+    /// [`add_hessians_by_slot`]).
+    pub slot_hessians: Vec<Matrix6<f64>>,
 }
 
 impl StaticsBuffer {
@@ -52,6 +55,7 @@ impl StaticsBuffer {
             bu: vec![0.0; n],
             base_wrench: Vector6::zeros(),
             slot_strains: vec![Vector6::zeros(); model.length_slots.len()],
+            slot_hessians: vec![Matrix6::zeros(); model.length_slots.len()],
         }
     }
 }
@@ -161,11 +165,8 @@ fn stiffness_and_actuators(
         }
     }
     slot_strains(model, q, &mut buf.slot_strains);
-    for (k, a) in model.actuators.iter().enumerate() {
-        if u[k] != 0.0 {
-            add_hessian_with(model, &a.path, q, Some(&buf.slot_strains), u[k], out);
-        }
-    }
+    let paths = model.actuators.iter().zip(u).map(|(a, &uk)| (&a.path, uk));
+    add_hessians_by_slot(model, paths, &buf.slot_strains, &mut buf.slot_hessians, out);
     let has_external = gravity.norm_squared() > 0.0 && !model.mass_points.is_empty() || !loads.is_empty();
     if !has_external {
         for v in buf.qe.iter_mut() {

@@ -378,3 +378,41 @@ helix_turns_per_m = 3.0
     let g_fd = fd(&q, model.n_dof, |q| (actuation_matrix(&model, q) * &ug).as_slice().to_vec());
     check_block("all six strains at MAX_ORDER: G", &g, &g_fd);
 }
+
+#[test]
+fn slot_summed_geometric_stiffness_equals_the_per_path_sum() {
+    // add_hessians_by_slot (the solver's) sums the point matrices per length slot
+    // before scattering; the per-path add_hessian_with is the reference: equal to
+    // rounding (1e-13 of the largest entry), on models where G is nonzero. (On the
+    // paper's basis with straight rods G vanishes: every rod's tangent stays along
+    // the backbone's, so rod lengths are linear in the strains; all six strains
+    // make it nonzero.)
+    use gvs_core::lengths::{add_hessian_with, add_hessians_by_slot, slot_strains};
+    let paper = Model::from_toml_str(&PAPER.replace(
+        "strain = { bend_y = 3, bend_z = 3, elongation = 0 }",
+        "strain = { torsion = 3, bend_y = 3, bend_z = 3, elongation = 3, shear_y = 3, shear_z = 3 }",
+    ))
+    .unwrap();
+    for (label, model, u) in [
+        ("tendon_3 + helical tendon", tendon3_helical(), vec![2.0, 0.0, 1.3, 1.7]),
+        ("general (rod + helix)", general_model(), vec![-0.7, 1.5]),
+        ("paper rods, all six strains", paper, vec![1.5, -0.4, 0.8, -2.0, 0.3, 1.1]),
+    ] {
+        let q = twisted_state(&model);
+        let n = model.n_dof;
+        let mut cache = vec![nalgebra::Vector6::zeros(); model.length_slots.len()];
+        slot_strains(&model, &q, &mut cache);
+        let mut per_path = DMatrix::zeros(n, n);
+        for (a, &uk) in model.actuators.iter().zip(&u) {
+            add_hessian_with(&model, &a.path, &q, Some(&cache), uk, &mut per_path);
+        }
+        let mut by_slot = DMatrix::zeros(n, n);
+        let mut scratch = vec![nalgebra::Matrix6::zeros(); model.length_slots.len()];
+        let paths = model.actuators.iter().zip(&u).map(|(a, &uk)| (&a.path, uk));
+        add_hessians_by_slot(&model, paths, &cache, &mut scratch, &mut by_slot);
+        let scale = max_abs(&per_path);
+        assert!(scale > 0.0, "{label}: G is zero");
+        let diff = max_abs(&(&by_slot - &per_path));
+        assert!(diff <= 1e-13 * scale, "{label}: by-slot differs from per-path by {diff:e} (scale {scale:e})");
+    }
+}
