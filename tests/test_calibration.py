@@ -30,8 +30,8 @@ else:  # pragma: no cover
 
 ROBOTS = Path(rdsr.__file__).parent / "robots"
 
-#: docs/method.md section 7, "Calibration (strain = a x^2 + b x + c, x = dR/R0)",
-#: S1..S18: (a, b, c).
+#: The paper's calibration table (docs/method.md section 7: strain = a x^2 + b x + c,
+#: x = (R - R0) / R0), S1..S18: (a, b, c).
 PAPER_TABLE = [
     (-11.09, 3.6, -0.005),
     (-7.89, 2.91, -0.001),

@@ -427,10 +427,10 @@ def reproduce_paper(
     )
     add("")
     add(
-        "So docs/method.md's statement that the geometric stiffness 'of the rod forces and of "
-        "gravity' separates locked and exact holds here for gravity alone; with all six "
-        "strains active (torsion and shear) the rods' own geometric stiffness appears once "
-        "the arm is sheared (tested in the same Rust test)."
+        "So the geometric stiffness d(B u - Q_e)/dq that separates locked and exact "
+        "(docs/method.md section 6: of the rod forces, gravity and loads) comes here from "
+        "gravity alone; with all six strains active (torsion and shear) the rods' own "
+        "geometric stiffness appears once the arm is sheared (tested in the same Rust test)."
     )
     add("")
 
@@ -542,9 +542,10 @@ def reproduce_paper(
         f"{tan[-1]['ds'] * 1e3:.2f} mm against the paper's 4 mm."
     )
     add(
-        "- docs/method.md section 7 records that the exact variant's S1 eigenvectors agree with "
-        "the paper's to a fraction of a degree. The paper's eigenvectors are not restated in "
-        "this repository, so this report prints ours but cannot recheck that comparison."
+        "- docs/method.md section 7 records that the paper's eigenvectors, read as columns in "
+        "the base frame, agree with the paper variant (M11) to 0.4-3.7 degrees (S2: 10 "
+        "degrees) and on T1-T6 to 0.7-3.6 degrees. The paper's eigenvectors are not restated "
+        "in this repository, so this report prints ours but cannot recheck that comparison."
     )
     add("")
     add("Why (what the paper does not publish or state):")
