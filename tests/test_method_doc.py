@@ -47,11 +47,11 @@ _TAG = re.compile(r"\\tag\{M(\d+)\}")
 # Between "docs/method.md" and "section" there may be a line break with comment
 # markers (#, //, //!, ///, #:, *), or a Markdown link target.
 _GAP = r"[\s#/!:*]*"
-_NUMBERS = r"(\d+(?:\s*(?:,|and|-|–)\s*\d+)*)"
+_NUMBERS = r"(\d+(?:\s*(?:,|and|-|\u2013)\s*\d+)*)"
 _SECTION_CITE = re.compile(
     rf"docs/method\.md(?:\]\([^)\s]*\))?(?:'s)?{_GAP}sections?{_GAP}{_NUMBERS}", re.IGNORECASE
 )
-_LABEL_CITE = re.compile(r"\(?\bM(\d{1,2})\b\)?(?:\s*(?:-|–|to)\s*\(?M(\d{1,2})\b\)?)?")
+_LABEL_CITE = re.compile(r"\(?\bM(\d{1,2})\b\)?(?:\s*(?:-|\u2013|to)\s*\(?M(\d{1,2})\b\)?)?")
 # "docs/method.md section N, MK" (or "(MK)"): the label K must be defined in section N.
 _PAIR_CITE = re.compile(
     rf"docs/method\.md{_GAP}section{_GAP}(\d+)\s*,\s*\(?M(\d{{1,2}})\b\)?(?:\s*-\s*\(?M(\d{{1,2}})\b)?",
@@ -90,7 +90,7 @@ def _expand(numbers: str) -> list[int]:
     """``"6, 7"`` -> [6, 7]; ``"3-5"`` -> [3, 4, 5]."""
     out: list[int] = []
     for part in re.split(r"\s*(?:,|and)\s*", numbers):
-        bounds = [int(v) for v in re.split(r"\s*[-–]\s*", part) if v]
+        bounds = [int(v) for v in re.split(r"\s*[-\u2013]\s*", part) if v]
         out.extend(range(bounds[0], bounds[-1] + 1))
     return out
 
@@ -140,9 +140,7 @@ def source_files() -> list[Path]:
             dirnames[:] = sorted(
                 n for n in dirnames if n not in SKIP_DIRS and not n.startswith(".")
             )
-            files.extend(
-                Path(dirpath) / f for f in sorted(filenames) if Path(f).suffix in SUFFIXES
-            )
+            files.extend(Path(dirpath) / f for f in sorted(filenames) if Path(f).suffix in SUFFIXES)
     return files
 
 
