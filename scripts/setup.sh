@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
 # Sets up everything the project needs on a fresh machine (python3.11, pip and
 # cargo present): a virtualenv in .venv with numpy, pytest, ruff, matplotlib,
-# maturin and mcap/mcap-ros2-support (MCAP logs), and the rdsr package with its
-# Rust extension (rdsr._core) built in release mode and installed in editable mode.
+# maturin, mcap/mcap-ros2-support and PyYAML (MCAP logs, ROS 2 bags), the test-only
+# jsonschema, foxglove-schemas-protobuf, rosbags and selenium, and the rdsr package
+# with its Rust extension (rdsr._core) built in release mode, installed in editable mode.
+# The browser test of `rdsr view` (tests/test_view.py) needs Debian's chromium and
+# chromium-driver: when either is missing and apt-get is there (as root), they are
+# installed with apt-get (quiet; once, skipped when present; set RDSR_NO_APT=1 to
+# skip). Without apt-get the test is skipped with a loud reason.
 #
 # Idempotent and quick when already done: packages are reinstalled only when
 # the list below changes, the extension is rebuilt only when a Rust source,
@@ -15,7 +20,8 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 VENV="$ROOT/.venv"
-PACKAGES=("numpy" "pytest" "ruff" "matplotlib" "maturin>=1.16,<2" "mcap>=1.1" "mcap-ros2-support>=0.5")
+PACKAGES=("numpy" "pytest" "ruff" "matplotlib" "maturin>=1.16,<2" "mcap>=1.1" "mcap-ros2-support>=0.5"
+    "pyyaml>=5.1" "jsonschema>=4.18" "foxglove-schemas-protobuf>=0.4" "rosbags>=0.10" "selenium>=4.10")
 
 if [[ ! -x "$VENV/bin/python" ]]; then
     PY="${RDSR_PYTHON:-}"
@@ -33,6 +39,20 @@ if [[ ! -f "$deps_stamp" || "$(cat "$deps_stamp")" != "$want_deps" ]]; then
     echo "setup: installing ${PACKAGES[*]}"
     "$VPY" -m pip install --quiet --disable-pip-version-check "${PACKAGES[@]}"
     printf '%s\n' "$want_deps" >"$deps_stamp"
+fi
+
+# Headless chromium for the browser test (Debian packages; only when missing).
+if [[ "${RDSR_NO_APT:-0}" != 1 ]] && ! { command -v chromium >/dev/null 2>&1 &&
+    command -v chromedriver >/dev/null 2>&1; }; then
+    if command -v apt-get >/dev/null 2>&1 && [[ "$(id -u)" == 0 ]]; then
+        echo "setup: installing chromium and chromium-driver (apt-get) for tests/test_view.py"
+        export DEBIAN_FRONTEND=noninteractive
+        apt-get update -qq >/dev/null
+        apt-get install -y -qq --no-install-recommends chromium chromium-driver >/dev/null
+    else
+        echo "setup: WARNING: chromium/chromedriver missing and apt-get unusable here:" \
+            "the browser test of rdsr view will be SKIPPED" >&2
+    fi
 fi
 
 # Fingerprint of everything the extension is built from.

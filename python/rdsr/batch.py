@@ -43,7 +43,8 @@ from numpy.typing import NDArray
 from rdsr._core import ConvergenceError
 from rdsr.calibration import Calibration
 from rdsr.estimation import Estimator, Tracker
-from rdsr.logs import LogData, McapLogWriter, read_log
+from rdsr.logs import LogData, LogReader, McapLogWriter, read_log
+from rdsr.logs.formats import recorded_start
 from rdsr.model import Model
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -129,21 +130,31 @@ class BatchSummary:
 class _Output:
     """CSV or MCAP output of estimate rows."""
 
-    def __init__(self, path: PathLike, fields: list[str], schema: Any) -> None:
+    def __init__(
+        self, path: PathLike, fields: list[str], schema: Any, offset_ns: int = 0, scene: Any = None
+    ) -> None:
         self.fields = fields
         self.mcap = os.fspath(path).endswith(".mcap")
         if self.mcap:
-            self._w: Any = McapLogWriter(path, schema, estimate_fields=fields)
+            self._w: Any = McapLogWriter(
+                path, schema, estimate_fields=fields, time_offset_ns=offset_ns, scene=scene
+            )
         else:
             self._f = open(path, "w", newline="")  # noqa: SIM115 (closed in close())
             self._w = csv.writer(self._f)
             self._w.writerow(["t", *fields, "status", "detail"])
 
-    def write(self, chunk: LogData, rows: list[tuple[float, dict[str, float], str, str]]) -> None:
+    def write(
+        self,
+        chunk: LogData,
+        rows: list[tuple[float, dict[str, float], str, str]],
+        estimates: list[Any] | None = None,
+    ) -> None:
         if self.mcap:
             self._w.write(chunk)
-            for t, values, _, _ in rows:
-                self._w.write_estimate(t, values)
+            ests = estimates if estimates is not None else [None] * len(rows)
+            for (t, values, status, _), est in zip(rows, ests):
+                self._w.write_estimate(t, values, est, status)
         else:
             for t, values, status, detail in rows:
                 row = [repr(t), *(repr(float(values[f])) for f in self.fields), status, detail]
@@ -158,7 +169,7 @@ class _Output:
 
 def estimate_log(
     model: Model,
-    log: PathLike,
+    log: PathLike | LogReader,
     out: PathLike,
     *,
     calibration: Calibration | None = None,
@@ -171,13 +182,19 @@ def estimate_log(
     actuators: str | None = None,
     sensors: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    start_time: float | None = None,
+    foxglove: bool = True,
+    force_scale: float = 0.02,
 ) -> BatchSummary:
     """Estimates every row of a log and writes one output row per input row.
 
     Args:
         model: the robot.
-        log: input log, ``.csv`` or ``.mcap`` (:func:`rdsr.logs.read_log`).
-        out: output file, ``.csv`` or ``.mcap`` (then the input rows are copied too).
+        log: input log, ``.csv`` or ``.mcap`` (:func:`rdsr.logs.read_log`), or a
+            :class:`rdsr.logs.LogReader` (e.g. a ROS 2 bag: :func:`rdsr.logs.read_rosbag2`).
+        out: output file, ``.csv`` or ``.mcap`` (then the input rows are copied too,
+            and with ``foxglove`` the shape and forces as Foxglove scenes,
+            :mod:`rdsr.logs.foxglove`).
         calibration: resistance-to-length calibration; needed for resistance logs.
         force_points: arc lengths in m or ``"tip"``.
         sensor_sigma, actuator_sigma, force_prior_sigma, force_model: as for
@@ -185,6 +202,12 @@ def estimate_log(
         chunk_rows: rows read at a time (memory bound for logs larger than memory).
         actuators, sensors: override the log's declared column kinds.
         progress: called as ``progress(rows_done, failures)`` after every chunk.
+        start_time: wall-clock time of ``t = 0``, s since the Unix epoch, for the MCAP
+            output's log times (default: a CSV log's ``# start:`` comment, else the log's
+            own times, as for ROS 2 bags, whose ``t`` is already epoch time).
+        foxglove: in MCAP output, also the ``foxglove.SceneUpdate`` and
+            ``foxglove.FrameTransforms`` channels.
+        force_scale: their force arrows' length per newton, m/N.
 
     Returns:
         The :class:`BatchSummary`.
@@ -214,21 +237,38 @@ def estimate_log(
     counts = dict.fromkeys(STATUSES, 0)
     sq_err = 0.0
     n_err = 0
-    lenient = {"bad_cells": "nan"} if os.fspath(log).endswith(".csv") else {}
-    reader = read_log(
-        log, model, chunk_rows=chunk_rows, actuators=actuators, sensors=sensors, **lenient
-    )
+    if isinstance(log, LogReader):
+        reader = log
+    else:
+        lenient = {"bad_cells": "nan"} if os.fspath(log).endswith(".csv") else {}
+        reader = read_log(
+            log, model, chunk_rows=chunk_rows, actuators=actuators, sensors=sensors, **lenient
+        )
+    try:
+        if start_time is None and not isinstance(log, LogReader):
+            start_time = recorded_start(log)
+        offset_ns = _offset_ns(start_time)
+        scene = None
+        if foxglove and os.fspath(out).endswith(".mcap"):
+            from rdsr.logs.foxglove import FoxgloveScene
+
+            scene = FoxgloveScene(model, labels, force_scale)
+    except BaseException:
+        reader.close()
+        raise
     row0 = 0
     output: _Output | None = None
     try:
         for chunk in reader:
             if output is None:
-                output = _Output(out, fields, chunk.schema)
+                output = _Output(out, fields, chunk.schema, offset_ns, scene)
             ya_all = chunk.actuator_length_changes(model)
             ys_all = chunk.sensor_length_changes(calibration)
             truth = _truth(chunk, labels)
             out_rows: list[tuple[float, dict[str, float], str, str]] = []
+            estimates: list[Any] = []
             for i in range(len(chunk)):
+                e = None
                 values = dict.fromkeys(fields, math.nan)
                 values["converged"] = 0.0
                 values["iterations"] = 0.0
@@ -275,7 +315,8 @@ def estimate_log(
                     truth_rows += 1
                 detail = "; ".join(notes).replace("\n", " ")
                 out_rows.append((float(chunk.t[i]), values, status, detail))
-            output.write(chunk, out_rows)
+                estimates.append(None if status in _NO_ESTIMATE else e)
+            output.write(chunk, out_rows, estimates)
             rows += len(chunk)
             row0 += len(chunk)
             if progress is not None:
@@ -286,11 +327,26 @@ def estimate_log(
             output.close()
     if output is None:
         # An empty log still gets its (empty) output file.
-        _Output(out, fields, reader.schema).close()
+        _Output(out, fields, reader.schema, offset_ns, scene).close()
     seconds = time.perf_counter() - t0
     rmse = math.sqrt(sq_err / n_err) if n_err else None
     rate = rows / seconds if seconds > 0 else 0.0
     return BatchSummary(rows, failures, seconds, rate, rmse, truth_rows, counts)
+
+
+#: Statuses whose row has no estimate to draw (a not-converged one is not drawn either).
+_NO_ESTIMATE = ("not_converged", "not_estimated", "error")
+
+
+def _offset_ns(start_time: float | None) -> int:
+    """``start_time`` (s since the epoch) as ns; 0 for None."""
+    if start_time is None:
+        return 0
+    if isinstance(start_time, bool) or not isinstance(start_time, (int, float)):
+        raise TypeError(f"start_time: expected seconds since the epoch, got {start_time!r}")
+    if not (math.isfinite(start_time) and start_time >= 0.0):
+        raise ValueError(f"start_time: expected finite seconds >= 0 since 1970, got {start_time}")
+    return round(start_time * 1e9)
 
 
 def _truth(chunk: LogData, labels: list[str]) -> NDArray[np.float64] | None:

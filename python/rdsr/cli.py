@@ -14,6 +14,14 @@
     rdsr plot (--config NAME | --rod-lengths a,b,...) --output FILE.png [--at X,...]
               [--variant V] [--scale K] [--tip-force fx,fy,fz] [--robot FILE]
     rdsr reproduce [--output-dir DIR] [--no-figures]
+    rdsr view --log EST.mcap --out VIEW.html [--robot FILE] [--max-rows N] [--variant V]
+              [--force-scale M_PER_N] [--ellipsoid-scale N]
+
+ROS 2 bags (an .mcap file or a rosbag2 folder) for ``rdsr estimate``: --ros-actuators
+TOPIC --ros-sensors TOPIC [--ros-forces POINT=TOPIC,...] [--ros-joints NAME=JOINT,...]
+[--ros-sync exact|hold] [--actuators KIND] [--sensors KIND]; MCAP output times:
+[--start-time ISO|SECONDS]; Foxglove scenes in MCAP output: [--no-foxglove]
+[--arrow-scale M_PER_N].
 
 Exit status: 0 on success, 1 when a solve did not converge or gave a non-finite
 result (NaN/infinity is never printed, as JSON or text), 2 on bad input
@@ -120,7 +128,7 @@ def _estimate(args: argparse.Namespace) -> int:
     points: list[ArcLength] = list(args.force_points)
     summary = estimate_log(
         model,
-        args.log,
+        _log_source(args, model),
         args.out,
         calibration=cal,
         force_points=points,
@@ -130,6 +138,7 @@ def _estimate(args: argparse.Namespace) -> int:
         force_model=args.force_model,
         chunk_rows=args.chunk_rows,
         progress=None if args.quiet else print_progress(),
+        **_log_options(args),
     )
     if not args.quiet:
         sys.stderr.write("\n")
@@ -437,6 +446,127 @@ def _add_configuration(p: argparse.ArgumentParser) -> None:
     )
 
 
+# ---- ROS 2 bags, MCAP times and Foxglove scenes (estimate), and the HTML view ----
+
+
+def _pairs(text: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in text.split(","):
+        key, sep, value = item.strip().partition("=")
+        if not sep or not key.strip() or not value.strip():
+            raise argparse.ArgumentTypeError(f"expected NAME=VALUE,... pairs, got {text!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _add_log_options(est: argparse.ArgumentParser) -> None:
+    g = est.add_argument_group("ROS 2 bags (--log BAG.mcap or a rosbag2 folder)")
+    g.add_argument("--ros-actuators", metavar="TOPIC", help="Float64MultiArray/JointState topic")
+    g.add_argument("--ros-sensors", metavar="TOPIC", help="Float64MultiArray/JointState topic")
+    g.add_argument(
+        "--ros-forces", type=_pairs, default={}, metavar="POINT=TOPIC,...", help="force truth"
+    )
+    g.add_argument(
+        "--ros-joints",
+        type=_pairs,
+        default={},
+        metavar="NAME=JOINT,...",
+        help="JointState joint name of a robot actuator/sensor (default: the same name)",
+    )
+    g.add_argument("--ros-sync", choices=["exact", "hold"], default="exact", help="row grouping")
+    g.add_argument("--actuators", choices=["absolute", "length_change"], help="value kind")
+    g.add_argument(
+        "--sensors", choices=["resistance", "strain", "length_change"], help="value kind"
+    )
+    g = est.add_argument_group("MCAP output")
+    g.add_argument(
+        "--start-time",
+        metavar="TIME",
+        help="wall-clock time of t = 0 (ISO 8601 with zone, or s since 1970) for logs with "
+        "relative times (default: the CSV's '# start:' comment, else t itself)",
+    )
+    g.add_argument("--no-foxglove", action="store_true", help="no Foxglove scene channels")
+    g.add_argument(
+        "--arrow-scale", type=float, default=0.02, metavar="M_PER_N", help="force arrows (0.02)"
+    )
+
+
+def _log_source(args: argparse.Namespace, model: Model) -> object:
+    """``--log`` as a path, or a ROS 2 bag reader with the ``--ros-*`` topics."""
+    import os
+
+    from rdsr.logs import read_rosbag2
+
+    if args.ros_actuators is None and args.ros_sensors is None:
+        if os.path.isdir(args.log):
+            raise ValueError(
+                f"--log: {args.log} is a folder (a rosbag2 bag?): name its topics with "
+                "--ros-actuators and --ros-sensors"
+            )
+        return args.log
+    if args.ros_actuators is None or args.ros_sensors is None:
+        raise ValueError("--ros-actuators and --ros-sensors: a ROS 2 bag needs both topics")
+    return read_rosbag2(
+        args.log,
+        model,
+        args.ros_actuators,
+        args.ros_sensors,
+        force_topics=args.ros_forces,
+        actuators=args.actuators or "absolute",
+        sensors=args.sensors or "resistance",
+        sync=args.ros_sync,
+        chunk_rows=args.chunk_rows,
+        joint_names=args.ros_joints,
+    )
+
+
+def _log_options(args: argparse.Namespace) -> dict[str, object]:
+    from rdsr.logs.formats import parse_start_time
+
+    if not (math.isfinite(args.arrow_scale) and args.arrow_scale > 0):
+        raise ValueError(f"--arrow-scale: expected a number > 0 (m/N), got {args.arrow_scale}")
+    ros = args.ros_actuators is not None
+    return {
+        "actuators": None if ros else args.actuators,
+        "sensors": None if ros else args.sensors,
+        "start_time": None
+        if args.start_time is None
+        else parse_start_time(args.start_time, "--start-time"),
+        "foxglove": not args.no_foxglove,
+        "force_scale": args.arrow_scale,
+    }
+
+
+def _add_view(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    view = sub.add_parser(
+        "view", help="self-contained HTML page: 3-D shape and forces over an MCAP estimate"
+    )
+    view.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
+    view.add_argument("--log", required=True, metavar="EST.mcap", help="rdsr estimate output")
+    view.add_argument("--out", required=True, metavar="VIEW.html", help="the page")
+    view.add_argument("--max-rows", type=int, default=300, metavar="N", help="rows shown (300)")
+    view.add_argument("--variant", choices=VARIANTS, default="exact", help="ellipsoid variant")
+    view.add_argument("--force-scale", type=float, default=None, metavar="M_PER_N")
+    view.add_argument("--ellipsoid-scale", type=float, default=None, metavar="N")
+    view.set_defaults(func=_view)
+
+
+def _view(args: argparse.Namespace) -> int:
+    from rdsr.view import write_view
+
+    path = write_view(
+        _model_from(args.robot),
+        args.log,
+        args.out,
+        max_rows=args.max_rows,
+        force_scale=args.force_scale,
+        ellipsoid_scale=args.ellipsoid_scale,
+        variant=args.variant,
+    )
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``rdsr`` command."""
     parser = argparse.ArgumentParser(
@@ -480,6 +610,7 @@ def build_parser() -> argparse.ArgumentParser:
     est.add_argument("--force-model", choices=["free", "orthogonal"], default="free")
     est.add_argument("--chunk-rows", type=int, default=1000, metavar="N", help="rows per chunk")
     est.add_argument("--quiet", action="store_true", help="no progress line")
+    _add_log_options(est)
     est.set_defaults(func=_estimate)
     cal = sub.add_parser("calibrate", help="fit sensor calibrations and save the table")
     cal.add_argument(
@@ -564,6 +695,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--no-figures", action="store_true", help="skip the figures")
     rep.set_defaults(func=_reproduce)
+    _add_view(sub)
     return parser
 
 

@@ -40,8 +40,10 @@ keeps the exact float. Channel metadata carries ``format = "rdsr-log v1"``,
 ``robot``, ``kind``, ``unit``, ``names`` (and ``points`` for the force truth); all
 channels are registered before the first message. A missing reading is ``null``.
 
-**ROS 2** (``read_ros2_mcap``, needs ``mcap-ros2-support``): ``std_msgs/msg/
-Float64MultiArray`` messages on named topics, one topic for the actuators, one for
+**ROS 2** (``read_rosbag2``, alias ``read_ros2_mcap``; needs ``mcap-ros2-support``): a
+bag (an MCAP file or a rosbag2 folder with ``metadata.yaml``) with named topics of
+``std_msgs/msg/Float64MultiArray`` (values in robot order) or ``sensor_msgs/msg/
+JointState`` (positions matched by joint name): one topic for the actuators, one for
 the sensors, optionally one per force point (3 values); time is ``log_time``.
 
 **One reader** serves all three: each source yields blocks of rows and a shared
@@ -72,7 +74,7 @@ from rdsr.logs.mcap_log import (
     write_mcap,
 )
 from rdsr.logs.reader import LogReader
-from rdsr.logs.ros2 import read_ros2_mcap
+from rdsr.logs.ros2 import read_ros2_mcap, read_rosbag2
 from rdsr.logs.schema import (
     ACTUATOR_KINDS,
     SENSOR_KINDS,
@@ -106,6 +108,7 @@ __all__ = [
     "read_mcap",
     "read_mcap_estimates",
     "read_ros2_mcap",
+    "read_rosbag2",
     "write_csv",
     "write_mcap",
 ]

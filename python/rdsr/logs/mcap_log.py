@@ -82,6 +82,7 @@ class _Msg:
     channel: Any
     schema: Any
     data: bytes
+    file: str = ""  # the MCAP file (a bag folder may hold several)
 
 
 class _McapMessages:
@@ -395,10 +396,14 @@ def _json_row(t: float, fields: Sequence[str], values: Sequence[float]) -> bytes
     return json.dumps(obj, allow_nan=False).encode()
 
 
-def _ns(t: float, where: str) -> int:
-    if t < 0.0:
-        raise LogError(f"{where}: t = {t!r} s is negative; MCAP log times are unsigned ns")
-    return round(t * 1e9)
+def _ns(t: float, where: str, offset_ns: int = 0) -> int:
+    ns = offset_ns + round(t * 1e9)
+    if ns < 0:
+        raise LogError(
+            f"{where}: t = {t!r} s is before the log's start (time offset {offset_ns} ns); "
+            "MCAP log times are unsigned ns"
+        )
+    return ns
 
 
 class McapLogWriter:
@@ -410,6 +415,12 @@ class McapLogWriter:
         estimate_fields: names of the numeric fields of ``/rdsr/estimate`` messages (e.g.
             ``("fx_tip", "fy_tip", "fz_tip")``, N, global); empty = no estimate channel.
         compression: ``"lz4"`` or ``"none"``.
+        time_offset_ns: added to ``round(t * 1e9)`` for every message's log time, ns:
+            the wall-clock time of ``t = 0`` for logs with relative times (the messages'
+            ``t`` stays the log's own).
+        scene: a :class:`rdsr.logs.foxglove.FoxgloveScene`: estimates given to
+            :meth:`write_estimate` also become ``foxglove.SceneUpdate`` and
+            ``foxglove.FrameTransforms`` messages.
     """
 
     def __init__(
@@ -418,8 +429,14 @@ class McapLogWriter:
         schema: LogSchema,
         estimate_fields: Sequence[str] = (),
         compression: Literal["lz4", "none"] = "lz4",
+        time_offset_ns: int = 0,
+        scene: Any = None,
     ) -> None:
         mc = _mcap()
+        if isinstance(time_offset_ns, bool) or not isinstance(time_offset_ns, int):
+            raise TypeError(f"time_offset_ns: expected an int (ns), got {time_offset_ns!r}")
+        self.time_offset_ns = time_offset_ns
+        self.scene = scene
         self.path = os.fspath(path)
         self.schema = schema
         self.estimate_fields = tuple(estimate_fields)
@@ -483,6 +500,12 @@ class McapLogWriter:
                 "see names",
                 {"kind": "estimate", "names": json.dumps(list(self.estimate_fields))},
             )
+        if scene is not None:
+            from rdsr.logs.foxglove import schema_bytes
+
+            for topic, name, file in scene.channels:
+                sid = self._w.register_schema(name, "jsonschema", schema_bytes(file))
+                self._ch[topic] = self._w.register_channel(topic, "json", sid, metadata=base)
 
     def write(self, data: LogData) -> None:
         """Appends the rows of ``data`` (same schema; times after the rows written so far)."""
@@ -492,7 +515,7 @@ class McapLogWriter:
         forces = data.forces_flat.tolist()
         for i, t in enumerate(data.t.tolist()):
             where = f"row {self._rows + i}"
-            ns = _ns(t, where)
+            ns = _ns(t, where, self.time_offset_ns)
             if ns <= self._prev_ns:
                 raise LogError(
                     f"{where}: t = {t!r} s rounds to {ns} ns, not after the previous row's "
@@ -505,12 +528,17 @@ class McapLogWriter:
                 self._add(TOPIC_FORCE_TRUTH, ns, _json_row(t, s.force_columns, forces[i]))
         self._rows += len(data)
 
-    def write_estimate(self, t: float, values: Mapping[str, float]) -> None:
+    def write_estimate(
+        self, t: float, values: Mapping[str, float], estimate: Any = None, status: str = ""
+    ) -> None:
         """Appends one ``/rdsr/estimate`` message at time ``t`` (s).
 
         Args:
             t: time, s (strictly increasing over estimate messages).
             values: one number per ``estimate_fields`` name (NaN/None = missing).
+            estimate: the row's :class:`rdsr.Estimate` (or None): with a ``scene``, its
+                shape and forces as Foxglove messages at the same log time.
+            status: the row's status (in the scene entity's metadata).
         """
         if not self.estimate_fields:
             raise ValueError("write_estimate: the writer was made without estimate_fields")
@@ -527,7 +555,11 @@ class McapLogWriter:
         row = [
             float("nan") if values[f] is None else float(values[f]) for f in self.estimate_fields
         ]
-        self._add(TOPIC_ESTIMATE, _ns(t, "estimate"), _json_row(t, self.estimate_fields, row))
+        ns = _ns(t, "estimate", self.time_offset_ns)
+        self._add(TOPIC_ESTIMATE, ns, _json_row(t, self.estimate_fields, row))
+        if self.scene is not None:
+            for topic, payload in self.scene.messages(ns, estimate, status):
+                self._add(topic, ns, payload)
 
     def _add(self, topic: str, ns: int, payload: bytes) -> None:
         self._w.add_message(self._ch[topic], log_time=ns, data=payload, publish_time=ns)
