@@ -48,7 +48,7 @@ if [[ "${RDSR_NO_APT:-0}" != 1 ]] && ! { command -v chromium >/dev/null 2>&1 &&
         echo "setup: installing chromium and chromium-driver (apt-get) for tests/test_view.py"
         export DEBIAN_FRONTEND=noninteractive
         apt-get update -qq >/dev/null
-        apt-get install -y -qq --no-install-recommends chromium chromium-driver >/dev/null
+        apt-get install -y -qq chromium chromium-driver >/dev/null
     else
         echo "setup: WARNING: chromium/chromedriver missing and apt-get unusable here:" \
             "the browser test of rdsr view will be SKIPPED" >&2

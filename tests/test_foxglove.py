@@ -40,7 +40,9 @@ def _generator():  # type: ignore[no-untyped-def]
 
 def test_shipped_schemas_are_the_official_definitions_regenerated() -> None:
     for name, text in _generator().schemas().items():
-        assert schema_bytes(name) == text, f"{name}.json is stale: run scripts/foxglove_jsonschema.py"
+        assert schema_bytes(name) == text, (
+            f"{name}.json is stale: run scripts/foxglove_jsonschema.py"
+        )
 
 
 def _messages(path: Path) -> list[tuple[str, int, dict, bytes]]:

@@ -15,11 +15,11 @@ from rdsr.batch import estimate_log
 from rdsr.logs import LogData, LogError, read_all, read_mcap_estimates, read_rosbag2
 
 pytest.importorskip("mcap_ros2")
-from mcap.writer import CompressionType  # noqa: E402
-from mcap_ros2.writer import Writer as Ros2Writer  # noqa: E402
+from mcap.writer import CompressionType
+from mcap_ros2.writer import Writer as Ros2Writer
 
-from synthetic_logs import synthetic_log  # noqa: E402
-from test_logs import FLOAT64_MULTIARRAY  # noqa: E402
+from synthetic_logs import synthetic_log
+from test_logs import FLOAT64_MULTIARRAY
 
 #: sensor_msgs/msg/JointState with its dependencies, as ROS 2 stores it (ros2msg).
 JOINT_STATE = """\
@@ -182,7 +182,10 @@ def _split_bag(folder: Path, data: LogData, storage: str = "mcap") -> None:
         offered_qos_profiles: ""
       message_count: {n}
 """
-        for tp, ty in (("/js", "sensor_msgs/msg/JointState"), ("/s", "std_msgs/msg/Float64MultiArray"))
+        for tp, ty in (
+            ("/js", "sensor_msgs/msg/JointState"),
+            ("/s", "std_msgs/msg/Float64MultiArray"),
+        )
     )
     (folder / "metadata.yaml").write_text(
         f"""rosbag2_bagfile_information:

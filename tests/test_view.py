@@ -123,7 +123,9 @@ def test_page_renders_in_headless_chromium(estimated, tmp_path: Path) -> None:  
         seen = []
         for _ in range(N_ROWS - 1):
             slider.send_keys(Keys.ARROW_RIGHT)
-            seen.append(browser.execute_script("return [window.rdsrView.index, window.rdsrView.drawn]"))
+            seen.append(
+                browser.execute_script("return [window.rdsrView.index, window.rdsrView.drawn]")
+            )
         assert [s[0] for s in seen] == list(range(1, N_ROWS))
         empty = {"backbone": 0, "strips": 0, "arrows": 0, "ellipsoids": 0}
         for index, got in seen:

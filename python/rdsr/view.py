@@ -11,10 +11,11 @@ N, drawn as its three principal ellipses). A slider walks over the rows; drag to
 rotate, wheel to zoom.
 
 The page needs no network and no app: the drawing code is a small hand-written
-canvas 2-D renderer (orthographic projection) inlined in the page with the data. It
-exposes what it drew: ``window.rdsrView.drawn`` (``{"backbone", "strips", "arrows",
-"ellipsoids"}`` counts of the current row) and the same JSON in the canvas'
-``data-drawn`` attribute; ``window.rdsrView.show(i)`` selects row ``i``.
+canvas 2-D renderer (orthographic projection; template ``view_page.html`` beside this
+module) inlined in the page with the data. It exposes what it drew:
+``window.rdsrView.drawn`` (``{"backbone", "strips", "arrows", "ellipsoids"}`` counts of
+the current row) and the same JSON in the canvas' ``data-drawn`` attribute;
+``window.rdsrView.show(i)`` selects row ``i``.
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ from rdsr.scene import point_arc_length, robot_shape
 #: Statuses whose rows have an estimate to draw.
 DRAWN_STATUSES = ("ok", "misfit", "unobservable", "bound_active")
 _TIP_TOLERANCE_M = 1e-6
+#: The page template: ``@TITLE@`` and ``@DATA@`` (the JSON of :func:`view_data`).
+_PAGE = Path(__file__).with_name("view_page.html")
 
 
 def _round(a: Any, digits: int = 5) -> Any:
@@ -179,131 +182,5 @@ def write_view(
 def render_html(data: dict[str, Any], title: str) -> str:
     """The self-contained page of :func:`view_data`'s data."""
     payload = json.dumps(data, allow_nan=False, separators=(",", ":")).replace("</", "<\\/")
-    return _PAGE.replace("@TITLE@", html.escape(title)).replace("@DATA@", payload)
-
-
-_PAGE = r"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8">
-<title>@TITLE@</title>
-<style>
-body{font:14px system-ui,sans-serif;margin:0;background:#fafafa;color:#222}
-header{padding:8px 12px;background:#fff;border-bottom:1px solid #ddd}
-#controls{display:flex;gap:12px;align-items:center;padding:6px 12px}
-#row{flex:1}
-canvas{display:block;background:#fff;border-top:1px solid #eee;border-bottom:1px solid #eee;cursor:grab}
-#info{padding:6px 12px;white-space:pre-wrap;font-family:ui-monospace,monospace;font-size:12px}
-.key span{display:inline-block;width:18px;height:3px;vertical-align:middle;margin:0 4px 0 10px}
-</style></head><body>
-<header><b>@TITLE@</b> <span id="summary"></span>
-<div class="key"><span style="background:#2659d9"></span>backbone<span style="background:#f29a1a"></span>sensor strips<span style="background:#d91a1a"></span>force (grey: status not ok)<span style="background:#8c3fbf"></span>sensitivity ellipsoid</div></header>
-<div id="controls"><label for="row">row</label><input id="row" type="range" min="0" value="0" step="1"><span id="label"></span></div>
-<canvas id="view" width="900" height="600" data-drawn="{}"></canvas>
-<div id="info"></div>
-<script>
-"use strict";
-(function () {
-  const D = @DATA@;
-  const canvas = document.getElementById("view");
-  const ctx = canvas.getContext("2d");
-  const slider = document.getElementById("row");
-  const state = { yaw: -0.6, pitch: 0.45, zoom: 1.0, index: 0 };
-  const view = { data: D, drawn: {}, index: 0, show: null };
-  window.rdsrView = view;
-  slider.max = String(Math.max(D.rows.length - 1, 0));
-  document.getElementById("summary").textContent =
-    D.robot + ", " + D.rows.length + " of " + D.rows_in_log + " rows shown" +
-    (D.start_utc ? ", log starts " + D.start_utc : "") +
-    "; arrows " + (D.force_scale_m_per_N * 1000).toPrecision(3) + " mm/N, ellipsoids sqrt(lambda) x " +
-    D.ellipsoid_scale_N.toPrecision(3) + " N (" + D.variant + ")";
-  // Bounding sphere of everything drawn in any row: a fixed camera over the slider.
-  let c = [0, 0, 0], r = D.length_m, count = 0;
-  for (const row of D.rows) for (const p of row.backbone || []) { c[0] += p[0]; c[1] += p[1]; c[2] += p[2]; count++; }
-  if (count) c = c.map(v => v / count);
-  function project(p) {
-    const x = p[0] - c[0], y = p[1] - c[1], z = p[2] - c[2];
-    const cy = Math.cos(state.yaw), sy = Math.sin(state.yaw), cp = Math.cos(state.pitch), sp = Math.sin(state.pitch);
-    const x1 = cy * x - sy * y, y1 = sy * x + cy * y;           // about global z
-    const up = cp * z - sp * y1, depth = sp * z + cp * y1;       // tilt
-    const s = state.zoom * Math.min(canvas.width, canvas.height) / (2.4 * r);
-    return [canvas.width / 2 + s * x1, canvas.height / 2 - s * up, depth];
-  }
-  function polyline(points, color, width) {
-    if (points.length < 2) return false;
-    ctx.strokeStyle = color; ctx.lineWidth = width; ctx.beginPath();
-    points.forEach((p, k) => { const q = project(p); if (k) ctx.lineTo(q[0], q[1]); else ctx.moveTo(q[0], q[1]); });
-    ctx.stroke();
-    return true;
-  }
-  function add(a, b, s) { return [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]; }
-  function arrow(at, force, color) {
-    const tip = add(at, force, D.force_scale_m_per_N);
-    if (!polyline([at, tip], color, 3)) return false;
-    const a = project(at), b = project(tip), dx = b[0] - a[0], dy = b[1] - a[1], L = Math.hypot(dx, dy);
-    if (L > 1) {
-      const ux = dx / L, uy = dy / L, h = Math.min(12, 0.4 * L);
-      ctx.fillStyle = color; ctx.beginPath(); ctx.moveTo(b[0], b[1]);
-      ctx.lineTo(b[0] - h * ux + 0.5 * h * uy, b[1] - h * uy - 0.5 * h * ux);
-      ctx.lineTo(b[0] - h * ux - 0.5 * h * uy, b[1] - h * uy + 0.5 * h * ux); ctx.fill();
-    }
-    return true;
-  }
-  function ellipsoid(e) {
-    const A = e.axes;  // rows: scaled semi-axis vectors, m
-    const rings = [[0, 1], [1, 2], [0, 2]];
-    let ok = true;
-    for (const [i, j] of rings) {
-      const pts = [];
-      for (let k = 0; k <= 48; k++) {
-        const t = 2 * Math.PI * k / 48;
-        pts.push(add(add(e.at, A[i], Math.cos(t)), A[j], Math.sin(t)));
-      }
-      ok = polyline(pts, "rgba(140,63,191,0.85)", 1.2) && ok;
-    }
-    return ok;
-  }
-  function axes() {
-    const o = [c[0] - 0.6 * r, c[1] - 0.6 * r, c[2] - 0.6 * r], L = 0.15 * r;
-    polyline([o, add(o, [1, 0, 0], L)], "#c33", 1); polyline([o, add(o, [0, 1, 0], L)], "#3a3", 1);
-    polyline([o, add(o, [0, 0, 1], L)], "#33c", 1);
-  }
-  function draw() {
-    const row = D.rows[state.index];
-    ctx.clearRect(0, 0, canvas.width, canvas.height);
-    axes();
-    const drawn = { backbone: 0, strips: 0, arrows: 0, ellipsoids: 0 };
-    if (row && row.backbone) {
-      for (const s of row.strips) if (polyline(s, "#f29a1a", 1.5)) drawn.strips++;
-      if (polyline(row.backbone, "#2659d9", 3)) drawn.backbone++;
-      for (const e of row.ellipsoids) if (ellipsoid(e)) drawn.ellipsoids++;
-      const color = row.status === "ok" ? "#d91a1a" : "#888";
-      for (const a of row.arrows) if (arrow(a.at, a.force, color)) drawn.arrows++;
-    }
-    view.drawn = drawn; view.index = state.index;
-    canvas.dataset.drawn = JSON.stringify(drawn);
-    canvas.dataset.row = String(state.index);
-    const t = row ? row.t : NaN;
-    document.getElementById("label").textContent = row
-      ? "row " + row.row + ", t = " + t.toFixed(3) + " s, status " + row.status : "no rows";
-    let info = "";
-    if (row && row.note) info += row.note + "\n";
-    if (row && !row.backbone && !row.note) info += "no estimate to draw (status " + row.status + ")\n";
-    for (const a of (row && row.arrows) || [])
-      info += "force at " + a.label + ": [" + a.force.map(v => v.toFixed(3)).join(", ") + "] N\n";
-    document.getElementById("info").textContent = info;
-  }
-  view.show = function (i) { state.index = Math.max(0, Math.min(D.rows.length - 1, i | 0)); slider.value = String(state.index); draw(); };
-  slider.addEventListener("input", () => view.show(Number(slider.value)));
-  let drag = null;
-  canvas.addEventListener("mousedown", ev => { drag = [ev.clientX, ev.clientY, state.yaw, state.pitch]; });
-  window.addEventListener("mouseup", () => { drag = null; });
-  window.addEventListener("mousemove", ev => {
-    if (!drag) return;
-    state.yaw = drag[2] + 0.01 * (ev.clientX - drag[0]);
-    state.pitch = Math.max(-1.5, Math.min(1.5, drag[3] + 0.01 * (ev.clientY - drag[1])));
-    draw();
-  });
-  canvas.addEventListener("wheel", ev => { ev.preventDefault(); state.zoom *= Math.exp(-0.001 * ev.deltaY); draw(); }, { passive: false });
-  view.show(0);
-})();
-</script></body></html>
-"""
+    page = _PAGE.read_text(encoding="utf-8")
+    return page.replace("@TITLE@", html.escape(title)).replace("@DATA@", payload)

@@ -42,6 +42,8 @@ def parse_start_time(text: str, where: str = "start time") -> float:
     try:
         value = float(text)
     except ValueError:
+        value = None
+    if value is None:
         try:
             when = datetime.fromisoformat(text[:-1] + "+00:00" if text.endswith("Z") else text)
         except ValueError:

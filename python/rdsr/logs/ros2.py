@@ -242,9 +242,7 @@ class _Ros2Source(_Source):
         if dec is None:
             allowed = (_FLOAT64_MULTIARRAY,) if msg.topic in self._force_topics else ROS2_TYPES
             if kind not in allowed:
-                raise LogError(
-                    f"{where}: message type {kind!r}, expected {' or '.join(allowed)}"
-                )
+                raise LogError(f"{where}: message type {kind!r}, expected {' or '.join(allowed)}")
             try:
                 dec = self._factory.decoder_for(msg.channel.message_encoding, msg.schema)
             except Exception as e:
