@@ -28,7 +28,7 @@ from google.protobuf.timestamp_pb2 import Timestamp  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 START = "2026-12-15T06:00:00.25Z"
-START_NS = 1_765_778_400_250_000_000
+START_NS = 1_797_314_400_250_000_000
 
 
 def _generator():  # type: ignore[no-untyped-def]
@@ -169,7 +169,7 @@ def test_start_time_option_and_epoch_times(tmp_path: Path) -> None:
     from rdsr.logs import LogError
     from rdsr.logs.formats import parse_start_time
 
-    assert parse_start_time(START) == START_NS / 1e9
+    assert parse_start_time(START) == 1_797_314_400.25
     assert parse_start_time("1765778400.25") == 1765778400.25
     with pytest.raises(LogError, match="has no time zone"):
         parse_start_time("2026-12-15T06:00:00")

@@ -204,7 +204,8 @@ def estimate_log(
         progress: called as ``progress(rows_done, failures)`` after every chunk.
         start_time: wall-clock time of ``t = 0``, s since the Unix epoch, for the MCAP
             output's log times (default: a CSV log's ``# start:`` comment, else the log's
-            own times, as for ROS 2 bags, whose ``t`` is already epoch time).
+            own times, as for ROS 2 bags, whose ``t`` is already epoch time); rounded to
+            the microsecond.
         foxglove: in MCAP output, also the ``foxglove.SceneUpdate`` and
             ``foxglove.FrameTransforms`` channels.
         force_scale: their force arrows' length per newton, m/N.
@@ -339,14 +340,15 @@ _NO_ESTIMATE = ("not_converged", "not_estimated", "error")
 
 
 def _offset_ns(start_time: float | None) -> int:
-    """``start_time`` (s since the epoch) as ns; 0 for None."""
+    """``start_time`` (s since the epoch) as ns, rounded to the microsecond (a float of
+    ~1.8e9 s resolves 0.24 us, so finer digits would be noise); 0 for None."""
     if start_time is None:
         return 0
     if isinstance(start_time, bool) or not isinstance(start_time, (int, float)):
         raise TypeError(f"start_time: expected seconds since the epoch, got {start_time!r}")
     if not (math.isfinite(start_time) and start_time >= 0.0):
         raise ValueError(f"start_time: expected finite seconds >= 0 since 1970, got {start_time}")
-    return round(start_time * 1e9)
+    return round(start_time * 1e6) * 1000
 
 
 def _truth(chunk: LogData, labels: list[str]) -> NDArray[np.float64] | None:
