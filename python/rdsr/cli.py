@@ -585,7 +585,9 @@ def build_parser() -> argparse.ArgumentParser:
     conf.set_defaults(func=_demo)
     est = sub.add_parser("estimate", help="estimate shape and forces for every row of a log")
     est.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
-    est.add_argument("--log", required=True, metavar="IN", help="input log (.csv or .mcap)")
+    est.add_argument(
+        "--log", required=True, metavar="IN", help="input log (.csv, .mcap or a rosbag2 folder)"
+    )
     est.add_argument("--out", required=True, metavar="OUT", help="output (.csv or .mcap)")
     est.add_argument(
         "--calibration", metavar="FILE", help="calibration table (TOML; default: the robot's)"
