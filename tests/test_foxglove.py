@@ -145,13 +145,14 @@ def test_scene_geometry_is_the_estimate_and_times_are_the_logs(estimated) -> Non
         assert ent["timestamp"] == {"sec": ns // 10**9, "nsec": ns % 10**9}
         tip = np.array([est["tip_x"][i], est["tip_y"][i], est["tip_z"][i]])
         last = ent["lines"][0]["points"][-1]
-        assert np.allclose([last["x"], last["y"], last["z"]], tip, rtol=0, atol=1e-12)
+        # Points are rounded to 1e-7 m in the messages: equal to within half of that.
+        assert np.allclose([last["x"], last["y"], last["z"]], tip, rtol=0, atol=5.1e-8)
         assert len(ent["lines"]) == 1 + len(model.sensor_names)
         assert len(ent["arrows"]) == 2
         arrow = ent["arrows"][0]  # the tip force: from the tip along the force, 0.02 m/N
         f = np.array([est[f"f{c}_tip"][i] for c in "xyz"])
         p = arrow["pose"]["position"]
-        assert np.allclose([p["x"], p["y"], p["z"]], tip, rtol=0, atol=1e-12)
+        assert np.allclose([p["x"], p["y"], p["z"]], tip, rtol=0, atol=5.1e-8)
         q = arrow["pose"]["orientation"]
         x, y, z, w = q["x"], q["y"], q["z"], q["w"]
         e_x = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
@@ -162,7 +163,7 @@ def test_scene_geometry_is_the_estimate_and_times_are_the_logs(estimated) -> Non
         k += 1
         assert [t["child_frame_id"] for t in tf] == ["rdsr_base", "rdsr_tip", "rdsr_0.16"]
         tr = tf[1]["translation"]
-        assert np.allclose([tr["x"], tr["y"], tr["z"]], tip, rtol=0, atol=1e-12)
+        assert np.allclose([tr["x"], tr["y"], tr["z"]], tip, rtol=0, atol=5.1e-8)
 
 
 def test_start_time_option_and_epoch_times(tmp_path: Path) -> None:

@@ -48,14 +48,19 @@ def robot_shape(
 ) -> RobotShape:
     """The :class:`RobotShape` of ``solution`` with frames at ``force_points`` (m)."""
     xs = np.linspace(0.0, model.length, max(int(points_per_m * model.length), 20) + 1)
-    strips = []
-    for i, (a, b) in enumerate(model.sensor_spans):
-        x = np.linspace(a, b, max(int(points_per_m * (b - a)), 4) + 1)
-        g = solution.frames(x)
+    # One frames() call for every station of every strip and the force points.
+    xs_strips = [
+        np.linspace(a, b, max(int(points_per_m * (b - a)), 4) + 1) for a, b in model.sensor_spans
+    ]
+    at = np.asarray(force_points, dtype=np.float64).reshape(-1)
+    g = solution.frames(np.concatenate([*xs_strips, at]))
+    strips, k = [], 0
+    for i, x in enumerate(xs_strips):
+        gi = g[k : k + len(x)]
+        k += len(x)
         d = model.sensor_offsets(i, x)
-        strips.append(g[:, :3, 3] + np.einsum("kij,kj->ki", g[:, :3, :3], d))
-    frames = solution.frames(np.asarray(force_points, dtype=np.float64).reshape(-1))
-    return RobotShape(solution.positions(xs), strips, frames)
+        strips.append(gi[:, :3, 3] + np.einsum("kij,kj->ki", gi[:, :3, :3], d))
+    return RobotShape(solution.positions(xs), strips, g[k:])
 
 
 def quaternion_of(rotation: ArrayLike) -> tuple[float, float, float, float]:

@@ -55,7 +55,8 @@ def _time(ns: int) -> dict[str, int]:
 
 
 def _vec(p: Any) -> dict[str, float]:
-    return {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])}
+    """A point or vector, m, rounded to 1e-7 m (shorter JSON; far below model accuracy)."""
+    return {"x": round(float(p[0]), 7), "y": round(float(p[1]), 7), "z": round(float(p[2]), 7)}
 
 
 def _pose(position: Any, quat: Sequence[float]) -> dict[str, Any]:
@@ -116,7 +117,7 @@ class FoxgloveScene:
         if estimate is None:
             deletion = {"timestamp": stamp, "type": 0, "id": ENTITY_ID}  # MATCHING_ID
             return [(TOPIC_SCENE, _dump({"deletions": [deletion], "entities": []}))]
-        shape = robot_shape(self.model, estimate.solution, self.arcs)
+        shape = robot_shape(self.model, estimate.solution, self.arcs, points_per_m=100.0)
         forces = np.asarray(estimate.forces, dtype=np.float64)
         ent = {
             "timestamp": stamp,
