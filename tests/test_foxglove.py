@@ -181,3 +181,20 @@ def test_start_time_option_and_epoch_times(tmp_path: Path) -> None:
     write_csv(tmp_path / "log.csv", data)
     estimate_log(model, tmp_path / "log.csv", tmp_path / "e.mcap", calibration=cal, start_time=5.0)
     assert [m[1] for m in _messages(tmp_path / "e.mcap")][::2] == [5_000_000_000, 5_010_000_000]
+
+
+def test_cli_start_time_and_no_foxglove(tmp_path: Path) -> None:
+    from rdsr import cli
+
+    model = rdsr.Model.paper()
+    data, _ = synthetic_log(model, 2)
+    write_csv(tmp_path / "log.csv", data)
+    base = ["estimate", "--log", str(tmp_path / "log.csv"), "--r0", "100", "--quiet"]
+    out = tmp_path / "a.mcap"
+    assert cli.main([*base, "--out", str(out), "--start-time", START]) == 0
+    assert [m[1] for m in _messages(out)][::2] == [START_NS, START_NS + 10_000_000]
+    out = tmp_path / "b.mcap"
+    assert cli.main([*base, "--out", str(out), "--no-foxglove"]) == 0
+    assert _messages(out) == [] and read_mcap_estimates(out).values.shape[0] == 2
+    assert cli.main([*base, "--out", str(tmp_path / "c.mcap"), "--start-time", "noon"]) == 2
+    assert cli.main([*base, "--out", str(tmp_path / "d.mcap"), "--arrow-scale", "0"]) == 2

@@ -75,6 +75,11 @@ def view_data(
     for name, v in (("force_scale", force_scale), ("ellipsoid_scale", ellipsoid_scale)):
         if v is not None and not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"{name}: expected a number > 0, got {v!r}")
+    if not os.fspath(estimated).lower().endswith(".mcap"):
+        raise ValueError(
+            f"{os.fspath(estimated)}: the view reads an MCAP estimate "
+            "(rdsr estimate --out EST.mcap)"
+        )
     est = read_mcap_estimates(estimated)
     if not est.fields or "status_code" not in est.fields:
         raise ValueError(f"{os.fspath(estimated)}: no /rdsr/estimate channel (not an estimate)")
