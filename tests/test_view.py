@@ -59,6 +59,18 @@ def test_view_data_re_solves_the_estimated_shapes(estimated) -> None:  # type: i
         assert len(row["strips"]) == len(model.sensor_names)
         assert [a["label"] for a in row["arrows"]] == ["tip", "0.16"]
         assert len(row["ellipsoids"]) == 2
+    # Ellipsoids: rows of "axes" are the principal semi-axes sqrt(lambda_i) nu_i times the
+    # scale, so they are mutually orthogonal, and by default the longest one over the
+    # log is a fifth of the robot (up to the page's 1e-6 rounding).
+    longest = 0.0
+    for row in data["rows"]:
+        for e in row.get("ellipsoids", []):
+            a = np.array(e["axes"])
+            gram = a @ a.T
+            off = gram - np.diag(np.diag(gram))
+            assert np.max(np.abs(off)) <= 1e-4 * np.max(np.diag(gram))
+            longest = max(longest, float(np.max(np.linalg.norm(a, axis=1))))
+    assert abs(longest - model.length / 5) <= 2e-6
     # At most max_rows rows, first and last kept.
     assert [r["row"] for r in view_data(model, out, max_rows=3)["rows"]] == [0, 2, 5]
     with pytest.raises(ValueError, match="max_rows: expected a positive integer"):

@@ -201,6 +201,8 @@ def estimate_log(
             :class:`rdsr.Estimator`.
         chunk_rows: rows read at a time (memory bound for logs larger than memory).
         actuators, sensors: override the log's declared column kinds.
+            (``chunk_rows``, ``actuators`` and ``sensors`` are the reader's own when
+            ``log`` is a :class:`rdsr.logs.LogReader`.)
         progress: called as ``progress(rows_done, failures)`` after every chunk.
         start_time: wall-clock time of ``t = 0``, s since the Unix epoch, for the MCAP
             output's log times (default: a CSV log's ``# start:`` comment, else the log's
