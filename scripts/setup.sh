@@ -3,7 +3,8 @@
 # cargo present): a virtualenv in .venv with numpy, pytest, ruff, matplotlib,
 # maturin, mcap/mcap-ros2-support and PyYAML (MCAP logs, ROS 2 bags), the test-only
 # jsonschema, foxglove-schemas-protobuf, rosbags, selenium, dask and distributed
-# (the executor tests), and the rdsr package with its Rust extension (rdsr._core) built in release mode, installed in editable mode.
+# (the executor tests), and the rdsr package with its Rust extension (rdsr._core)
+# built in release mode, installed in editable mode.
 # The browser test of `rdsr view` (tests/test_view.py) needs Debian's chromium and
 # chromium-driver: when either is missing and apt-get is there (as root), they are
 # installed with apt-get (quiet; once, skipped when present; set RDSR_NO_APT=1 to
