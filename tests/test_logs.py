@@ -17,6 +17,7 @@ import rdsr
 from rdsr import logs
 from rdsr.calibration import Calibration
 from rdsr.logs import LogData, LogError, LogSchema, RowStatus
+from rdsr.logs.csv_log import metadata_path
 
 pytest.importorskip("mcap")
 pytest.importorskip("mcap_ros2")
@@ -84,8 +85,20 @@ def data(schema: LogSchema, paper: rdsr.Model) -> LogData:
 def test_csv_round_trip_is_exact(tmp_path: Path, paper: rdsr.Model, data: LogData) -> None:
     path = tmp_path / "log.csv"
     logs.write_csv(path, data)
-    first = path.read_text().splitlines()[0]
-    assert first == "# rdsr-log v1 actuators=absolute sensors=resistance robot=rdsr_2module"
+    # Plain CSV (the header first); the declaration and the units in the metadata file.
+    assert path.read_text().splitlines()[0] == ",".join(data.schema.columns)
+    meta = json.loads(metadata_path(path).read_text())
+    assert meta["url"] == "log.csv"
+    assert {k: meta["rdsr"][k] for k in ("format", "actuators", "sensors", "robot")} == {
+        "format": "rdsr-log v1",
+        "actuators": "absolute",
+        "sensors": "resistance",
+        "robot": "rdsr_2module",
+    }
+    units = {c["name"]: c.get("schema:unitText") for c in meta["tableSchema"]["columns"]}
+    assert list(units) == list(data.schema.columns)
+    assert units["t"] == "s" and units["rod1"] == "m" and units["S1"] == "ohm"
+    assert units["fx_tip"] == "N"
     back = logs.read_all(path, paper)
     assert_same(back, data)
     assert back.schema.force_points == ("tip", "0.169")
@@ -276,9 +289,12 @@ def test_ros2_wrong_sizes_and_topics(tmp_path: Path, paper: rdsr.Model) -> None:
 
 
 def _csv(tmp_path: Path, data: LogData, edit) -> Path:  # type: ignore[no-untyped-def]
+    """A CSV log in the layout of earlier versions (a declaration and a units comment line
+    before the header, no metadata file: the header is line 3), changed by ``edit``."""
     path = tmp_path / "log.csv"
     logs.write_csv(path, data)
-    lines = path.read_text().splitlines()
+    metadata_path(path).unlink()
+    lines = [data.schema.declaration(), "# units: ...", *path.read_text().splitlines()]
     edit(lines)
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -16,39 +16,64 @@ ones), per force point ``p`` (``tip`` or the arc length in m):
 - ``fxl_p, fyl_p, fzl_p``: the same force in the point's local frame, N;
 - ``sxl_p, syl_p, szl_p``: posterior standard deviation along the local axes, N;
 
-then ``tip_x, tip_y, tip_z`` (m, global), ``converged`` (1/0), ``iterations``,
-``cost``, ``p_value`` (chi-square p-value of the fit) and ``status_code`` (the
-index of the status in :data:`STATUSES`); in CSV also ``status`` (one of
-:data:`STATUSES`) and ``detail`` (missing or worst sensors, the error message,
-corrupt cells). ``status`` is ``ok`` only when the row's estimate is ``ok``
+then ``tip_x, tip_y, tip_z`` (m, global), ``converged`` (integer 1/0),
+``iterations`` (integer), ``cost``, ``p_value`` (chi-square p-value of the fit) and
+``status_code`` (integer, the index of the status in :data:`STATUSES`); in CSV also
+``status`` (one of :data:`STATUSES`) and ``detail`` (missing or worst sensors, the
+error message, corrupt cells). The CSV output is plain CSV (``pandas.read_csv``
+reads it, ``converged``/``iterations``/``status_code`` as integers); its metadata
+file ``<out>-metadata.json`` (:mod:`rdsr.logs.csv_log`) gives every column's unit,
+the estimator settings and ``complete`` (false in a partial output). ``status`` is ``ok`` only when the row's estimate is ``ok``
 (:attr:`rdsr.Estimate.status`); a row without an estimate is ``not_estimated``
 (missing actuator values, no sensor value) or ``error`` (bad input, unobservable
-force directions), one that reached no verified minimum ``not_converged``.
+force directions), one that reached no verified minimum ``not_converged``. A row a
+lenient reader flagged ``BAD_TIME`` (no usable time: a comment or quoted line, a
+duplicate or earlier timestamp) is ``error`` and not estimated; the MCAP output,
+whose rows live on a time axis, leaves such rows out (:attr:`BatchSummary.unplaced`).
+
+The output is written to a temporary file and put in place when complete (an output
+that is the input is refused). Ctrl-C (:class:`KeyboardInterrupt`) keeps the rows
+estimated so far in :func:`rdsr._atomic.partial_path` (``est.partial.csv``), marked
+``complete: false`` (CSV metadata file; MCAP metadata record ``rdsr.run``), and raises
+:class:`EstimateInterrupted`; the output file itself is left as it was.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rdsr._atomic import AtomicFile, OutputError, partial_path, same_file
 from rdsr._core import ConvergenceError
 from rdsr.calibration import Calibration
 from rdsr.estimation import Estimator, Tracker
-from rdsr.logs import LogData, McapLogWriter, read_log
+from rdsr.logs import LogData, McapLogWriter, RowStatus, read_log
+from rdsr.logs.csv_log import csv_metadata, write_metadata
+from rdsr.logs.schema import FORMAT
 from rdsr.model import Model
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["STATUSES", "BatchSummary", "estimate_log", "output_fields", "point_label"]
+__all__ = [
+    "STATUSES",
+    "BatchSummary",
+    "EstimateInterrupted",
+    "estimate_log",
+    "log_rows",
+    "output_fields",
+    "point_label",
+]
 
 #: Row statuses: the estimate's own (:attr:`rdsr.Estimate.status`) and two for rows
 #: without an estimate. ``status_code`` is the index in this tuple.
@@ -106,6 +131,7 @@ class BatchSummary:
             points and components), or ``None`` without truth columns.
         truth_rows: rows that entered ``force_rmse``.
         status_counts: rows per status (every entry of :data:`STATUSES`).
+        unplaced: rows without a usable time, left out of an MCAP output (0 for CSV).
     """
 
     rows: int
@@ -115,6 +141,7 @@ class BatchSummary:
     force_rmse: float | None
     truth_rows: int
     status_counts: dict[str, int] = field(default_factory=dict)
+    unplaced: int = 0
 
     def __str__(self) -> str:
         rmse = "n/a (no truth columns)" if self.force_rmse is None else f"{self.force_rmse:.4f} N"
@@ -123,37 +150,158 @@ class BatchSummary:
             f"rows {self.rows}, failures {self.failures}, {self.seconds:.2f} s "
             f"({self.rows_per_second:.0f} rows/s), force RMSE {rmse} over {self.truth_rows} rows"
             f"; status: {counts}"
+            + (f"; {self.unplaced} rows without a usable time not in the MCAP output"
+               if self.unplaced else "")
         )
 
 
-class _Output:
-    """CSV or MCAP output of estimate rows."""
+class EstimateInterrupted(KeyboardInterrupt):
+    """:func:`estimate_log` was interrupted (Ctrl-C); the rows estimated so far are kept.
 
-    def __init__(self, path: PathLike, fields: list[str], schema: Any) -> None:
+    Attributes:
+        partial: the partial output (:func:`rdsr._atomic.partial_path` of ``out``), or
+            ``None`` if no row was estimated.
+        rows: rows in the partial output.
+    """
+
+    def __init__(self, partial: os.PathLike[str] | None, rows: int) -> None:
+        where = f"{rows} rows estimated so far kept in {partial}" if partial else "no row kept"
+        super().__init__(f"interrupted; {where}")
+        self.partial = partial
+        self.rows = rows
+
+
+#: Unit (``""``: none, ``"1"``: dimensionless) and meaning of an output column by prefix.
+_OUTPUT_UNITS = {
+    "f": ("N", "force, global frame"),
+    "s": ("N", "posterior standard deviation along the local axis"),
+    "tip": ("m", "tip position, global frame"),
+}
+_OUTPUT_TEXT = {
+    "t": ("s", "time of the input row"),
+    "converged": ("", "1 if the estimate converged, else 0 (integer)"),
+    "iterations": ("", "estimator iterations (integer)"),
+    "cost": ("1", "weighted least-squares cost"),
+    "p_value": ("1", "chi-square p-value of the fit"),
+    "status_code": ("", "index of status in " + ",".join(STATUSES)),
+    "status": ("", "row status: " + ", ".join(STATUSES)),
+    "detail": ("", "why a row is not ok (missing, worst or corrupt cells, errors)"),
+}
+
+
+def _output_column(name: str) -> tuple[str, str, str]:
+    if name in _OUTPUT_TEXT:
+        return (name, *_OUTPUT_TEXT[name])
+    if name.startswith("tip_"):
+        unit, text = _OUTPUT_UNITS["tip"]
+        return name, unit, f"{text}, {name[4]}"
+    head, _, point = name.partition("_")
+    unit, text = _OUTPUT_UNITS[head[0]]
+    if head.endswith("l") and head[0] == "f":
+        text = "force, local frame of the point"
+    return name, unit, f"{text}, axis {head[1]}, point {point}"
+
+
+_INTEGER_FIELDS = frozenset({"converged", "iterations", "status_code"})
+
+
+class _Output:
+    """CSV or MCAP output of estimate rows, put in place (or kept as partial) at the end."""
+
+    def __init__(
+        self, path: PathLike, fields: list[str], schema: Any, about: dict[str, Any]
+    ) -> None:
         self.fields = fields
-        self.mcap = os.fspath(path).endswith(".mcap")
+        self.path = os.fspath(path)
+        self.about = about
+        self.rows = 0
+        self.unplaced = 0
+        self.mcap = self.path.endswith(".mcap")
         if self.mcap:
             self._w: Any = McapLogWriter(path, schema, estimate_fields=fields)
         else:
-            self._f = open(path, "w", newline="")  # noqa: SIM115 (closed in close())
-            self._w = csv.writer(self._f)
+            self._out = AtomicFile(path, "w", encoding="utf-8", newline="")
+            self._w = csv.writer(self._out.file)
             self._w.writerow(["t", *fields, "status", "detail"])
 
     def write(self, chunk: LogData, rows: list[tuple[float, dict[str, float], str, str]]) -> None:
         if self.mcap:
+            placed = (chunk.reading_flags & int(RowStatus.BAD_TIME)) == 0
+            if not placed.all():
+                chunk = chunk.select(placed)
+                rows = [r for r, ok in zip(rows, placed) if ok]
+                self.unplaced += int((~placed).sum())
             self._w.write(chunk)
             for t, values, _, _ in rows:
                 self._w.write_estimate(t, values)
         else:
-            for t, values, status, detail in rows:
-                row = [repr(t), *(repr(float(values[f])) for f in self.fields), status, detail]
-                self._w.writerow(row)
+            fmt = [
+                (lambda v: str(int(v))) if f in _INTEGER_FIELDS else (lambda v: repr(float(v)))
+                for f in self.fields
+            ]
+            self._w.writerows(
+                [repr(t), *(g(values[f]) for g, f in zip(fmt, self.fields)), status, detail]
+                for t, values, status, detail in rows
+            )
+        self.rows += len(rows)
 
-    def close(self) -> None:
+    def close(self, complete: bool = True) -> str:
+        """Puts the output in place (``complete``) or at its partial path; returns the path."""
+        target = self.path if complete else os.fspath(partial_path(self.path))
+        run = {"complete": complete, "rows": self.rows}
         if self.mcap:
+            self._w._out.target = Path(target)
+            self._w.add_metadata("rdsr.run", {k: json.dumps(v) for k, v in run.items()})
             self._w.close()
         else:
-            self._f.close()
+            self._out.target = Path(target)
+            self._out.commit()
+            cols = [_output_column(c) for c in ["t", *self.fields, "status", "detail"]]
+            rdsr = {"format": FORMAT + " estimate", **run, **self.about}
+            write_metadata(target, csv_metadata(target, cols, rdsr))
+        return target
+
+    def abort(self) -> None:
+        if self.mcap:
+            self._w.abort()
+        else:
+            self._out.discard()
+
+
+def log_rows(path: PathLike) -> int | None:
+    """The number of rows of a log, cheaply (for a progress total), or ``None`` if unknown:
+    a CSV file's data lines (lines after the header, blank lines included), an MCAP
+    file's ``/rdsr/actuators`` message count from its summary."""
+    p = os.fspath(path)
+    try:
+        if p.endswith(".csv"):
+            with open(p, "rb") as f:
+                lines = header = 0
+                for block in iter(lambda: f.read(1 << 20), b""):
+                    lines += block.count(b"\n")
+                    if not header:
+                        f_head = block.split(b"\n")
+                        for k, line in enumerate(f_head[:-1]):
+                            if line.strip() and not line.lstrip().startswith(b"#"):
+                                header = k + 1
+                                break
+            return max(0, lines - header)
+        if p.endswith(".mcap"):
+            from mcap.reader import make_reader
+
+            from rdsr.logs import TOPIC_ACTUATORS
+
+            with open(p, "rb") as f:
+                summary = make_reader(f).get_summary()
+            if summary is None or summary.statistics is None:
+                return None
+            counts = summary.statistics.channel_message_counts
+            for cid, ch in summary.channels.items():
+                if ch.topic == TOPIC_ACTUATORS:
+                    return int(counts.get(cid, 0))
+    except Exception:  # a progress total is a nicety: the reader reports real errors
+        return None
+    return None
 
 
 def estimate_log(
@@ -188,7 +336,16 @@ def estimate_log(
 
     Returns:
         The :class:`BatchSummary`.
+
+    Raises:
+        OutputError: ``out`` is the log itself (also through a link).
+        EstimateInterrupted: on Ctrl-C, after keeping the rows estimated so far.
     """
+    if same_file(out, log):
+        raise OutputError(
+            f"out {os.fspath(out)}: is the input log {os.fspath(log)}; writing it would "
+            "destroy the input"
+        )
     t0 = time.perf_counter()
     labels = [point_label(p, model) for p in force_points]
     fields = output_fields(labels)
@@ -219,15 +376,29 @@ def estimate_log(
         log, model, chunk_rows=chunk_rows, actuators=actuators, sensors=sensors, **lenient
     )
     row0 = 0
-    output: _Output | None = None
+    about = {
+        "robot": model.name,
+        "log": os.path.basename(os.fspath(log)),
+        "force_points": labels,
+        "sensor_sigma_m": sensor_sigma,
+        "actuator_sigma_m": actuator_sigma,
+        "force_prior_sigma_N": force_prior_sigma,
+        "force_model": force_model,
+    }
+    try:
+        output = _Output(out, fields, reader.schema, about)
+    except BaseException:
+        reader.close()
+        raise
+    out_rows: list[tuple[float, dict[str, float], str, str]] = []
+    chunk: LogData | None = None
     try:
         for chunk in reader:
-            if output is None:
-                output = _Output(out, fields, chunk.schema)
+            out_rows = []
             ya_all = chunk.actuator_length_changes(model)
             ys_all = chunk.sensor_length_changes(calibration)
             truth = _truth(chunk, labels)
-            out_rows: list[tuple[float, dict[str, float], str, str]] = []
+            flags = chunk.reading_flags
             for i in range(len(chunk)):
                 values = dict.fromkeys(fields, math.nan)
                 values["converged"] = 0.0
@@ -237,7 +408,10 @@ def estimate_log(
                 missing = tuple(int(k) for k in np.flatnonzero(~np.isfinite(ys)))
                 corrupt = reader.bad_cells.get(row0 + i)
                 notes: list[str] = []
-                if bad_a:
+                if flags[i] & RowStatus.BAD_TIME:
+                    status = "error"
+                    notes.append("bad row, not estimated")
+                elif bad_a:
                     status = "not_estimated"
                     notes.append("missing actuator values " + ",".join(bad_a))
                 elif len(missing) == len(ys):
@@ -275,22 +449,36 @@ def estimate_log(
                     truth_rows += 1
                 detail = "; ".join(notes).replace("\n", " ")
                 out_rows.append((float(chunk.t[i]), values, status, detail))
-            output.write(chunk, out_rows)
+            done, out_rows = out_rows, []
+            output.write(chunk, done)
             rows += len(chunk)
             row0 += len(chunk)
             if progress is not None:
                 progress(rows, failures)
-    finally:
+    except KeyboardInterrupt:
         reader.close()
-        if output is not None:
-            output.close()
-    if output is None:
-        # An empty log still gets its (empty) output file.
-        _Output(out, fields, reader.schema).close()
+        kept: str | None = None
+        try:
+            if out_rows and chunk is not None:  # the estimated rows of the current chunk
+                output.write(chunk.select(slice(0, len(out_rows))), out_rows)
+            if output.rows:
+                kept = output.close(complete=False)
+            else:
+                output.abort()
+        except BaseException:
+            output.abort()
+            raise EstimateInterrupted(None, 0) from None
+        raise EstimateInterrupted(None if kept is None else Path(kept), output.rows) from None
+    except BaseException:
+        reader.close()
+        output.abort()
+        raise
+    reader.close()
+    output.close()
     seconds = time.perf_counter() - t0
     rmse = math.sqrt(sq_err / n_err) if n_err else None
     rate = rows / seconds if seconds > 0 else 0.0
-    return BatchSummary(rows, failures, seconds, rate, rmse, truth_rows, counts)
+    return BatchSummary(rows, failures, seconds, rate, rmse, truth_rows, counts, output.unplaced)
 
 
 def _truth(chunk: LogData, labels: list[str]) -> NDArray[np.float64] | None:

@@ -619,7 +619,10 @@ class Calibration:
     # -------------------------------------------------------------- TOML ----
 
     def to_toml(self, path: PathLike) -> None:
-        """Writes the table as TOML (format ``rdsr-calibration`` version 1); exact floats."""
+        """Writes the table as TOML (format ``rdsr-calibration`` version 1); exact floats.
+
+        Atomic: written to a temporary file beside ``path``, renamed onto it when complete.
+        """
         lines = [
             "# rdsr sensor calibration table (rdsr.calibration), format version 1.",
             "# strain = a x^2 + b x + c with x = (R - R0) / R0 (R, R0 in ohm);",
@@ -642,7 +645,9 @@ class Calibration:
                 lines.append(f"x_range = [{_toml_float(lo)}, {_toml_float(hi)}]  # fitted x")
             if s.r_squared is not None:
                 lines.append(f"r_squared = {_toml_float(s.r_squared)}")
-        with open(os.fspath(path), "w", encoding="utf-8", newline="\n") as f:
+        from rdsr._atomic import atomic_write
+
+        with atomic_write(path, "w", encoding="utf-8", newline="\n") as f:
             f.write("\n".join(lines) + "\n")
 
     @classmethod

@@ -14,10 +14,13 @@
     rdsr plot (--config NAME | --rod-lengths a,b,...) --output FILE.png [--at X,...]
               [--variant V] [--scale K] [--tip-force fx,fy,fz] [--robot FILE]
     rdsr reproduce [--output-dir DIR] [--no-figures]
+    rdsr --version
 
-Exit status: 0 on success, 1 when a solve did not converge or gave a non-finite
-result (NaN/infinity is never printed, as JSON or text), 2 on bad input
-(arguments or robot file).
+Commands that write files refuse an output that is one of their inputs (also through
+a link) and, unless ``--force``, one that exists; every file is written to a
+temporary file beside it and renamed into place when complete (:mod:`rdsr._atomic`).
+Long work shows a progress bar on a terminal (``--quiet`` turns it off).
+NaN/infinity is never printed, as JSON or text. Exit status: see :data:`EXIT_STATUS`.
 """
 
 from __future__ import annotations
@@ -25,9 +28,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import re
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any, Callable
 
 import numpy as np
 
@@ -39,21 +45,167 @@ from rdsr import (
     PointForce,
     RobotFileError,
     StaticSolution,
+    __version__,
     study,
 )
+from rdsr._atomic import OutputError, check_output
 from rdsr.model import ArcLength
 from rdsr.paper import CONFIGURATIONS
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
+#: Ctrl-C (128 + SIGINT) and a closed standard output (128 + SIGPIPE), as a shell reports.
+EXIT_INTERRUPTED, EXIT_CLOSED_PIPE = 130, 141
+#: The exit statuses (``rdsr --help`` shows them; the README's "Command line" section).
+EXIT_STATUS = """exit status:
+  0    success
+  1    the work failed: a solve did not converge or gave a non-finite result, a log
+       row could not be estimated, or an input/output error while reading or writing
+  2    bad arguments or input: an invalid option value, a missing, unreadable or
+       malformed input file, an output that exists (without --force) or is an input
+  130  interrupted (Ctrl-C): one line on stderr; rdsr estimate keeps the rows
+       estimated so far in OUT.partial.csv / OUT.partial.mcap, marked partial
+  141  standard output closed early (e.g. piped into head): the rest is not printed"""
+
+
+# ------------------------------------------------------ argument types ----
+# Every numeric option is checked here, so a bad value is a usage error (exit 2)
+# naming the option before any work starts.
+
+
+def _number(text: str, what: str, ok: Callable[[float], bool] = math.isfinite) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if not (math.isfinite(v) and ok(v)):
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+    return v
+
+
+def _positive(text: str) -> float:
+    """A finite number > 0."""
+    return _number(text, "a finite number > 0", lambda v: v > 0.0)
+
+
+def _finite(text: str) -> float:
+    """A finite number."""
+    return _number(text, "a finite number")
+
+
+def _integer(minimum: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected an integer >= {minimum}, got {text!r}"
+            ) from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
+        return v
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
 
 
 def _floats(text: str) -> list[float]:
     try:
-        return [float(v) for v in text.split(",") if v.strip()]
+        values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"expected comma-separated numbers, got {text!r}"
         ) from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    return values
+
+
+def _input_file(text: str) -> str:
+    """An existing file (a missing input is a usage error, found before any work)."""
+    if not os.path.isfile(text):
+        what = "is a folder" if os.path.isdir(text) else "no such file"
+        raise argparse.ArgumentTypeError(f"{text}: {what}")
+    return text
+
+
+def _input_log(text: str) -> str:
+    """An existing log file (``.csv`` or ``.mcap``)."""
+    if os.path.splitext(text)[1].lower() not in (".csv", ".mcap"):
+        raise argparse.ArgumentTypeError(f"{text}: expected a .csv or .mcap log")
+    return _input_file(text)
+
+
+def _output_file(*suffixes: str) -> Callable[[str], str]:
+    def parse(text: str) -> str:
+        if os.path.splitext(text)[1].lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"{text}: expected a {' or '.join(suffixes)} file")
+        return text
+
+    parse.__name__ = "output file"
+    return parse
+
+
+# ---------------------------------------------------- output protection ----
+
+
+def _check_outputs(
+    args: argparse.Namespace,
+    outputs: Iterable[tuple[str, str | os.PathLike[str]]],
+    inputs: Iterable[str | None] = (),
+) -> None:
+    """Refuses (OutputError, exit 2) outputs that are inputs or exist without --force.
+
+    Args:
+        outputs: (flag, path) of every file the command will write.
+        inputs: files the command reads.
+    """
+    ins = [i for i in inputs if i is not None]
+    for flag, path in outputs:
+        check_output(path, inputs=ins, force=getattr(args, "force", False), flag=flag)
+
+
+def _with_metadata(path: str) -> list[str]:
+    """A CSV output and its metadata file (:mod:`rdsr.logs.csv_log`)."""
+    from rdsr.logs.csv_log import metadata_path
+
+    return [path, os.fspath(metadata_path(path))] if path.lower().endswith(".csv") else [path]
+
+
+# ------------------------------------------------ API errors as CLI flags ----
+
+#: How a message of the Python API names a setting, and the command line's name for it.
+_API_NAMES: tuple[tuple[str, str], ...] = (
+    (r"set it with with_r0\(\.\.\.\) or Calibration\.from_model\(\.\.\., r0=\.\.\.\)",
+     "pass --r0 OHM or a --calibration table with r0"),
+    (r"set it with with_r0\b(\(\.\.\.\))?", "pass --r0 OHM or a --calibration table with r0"),
+    (r"set it with with_rest_lengths\(\.\.\.\)",
+     "give rest_length in the --calibration table or use a --robot file that has them"),
+    (r"\bwith_r0\(\.\.\.\)|\bwith_r0\b", "--r0"),
+    (r"\bforce_prior_sigma\b", "--prior-sigma"),
+    (r"\bsensor_sigma\b", "--sensor-sigma"),
+    (r"\bactuator_sigma\b", "--actuator-sigma"),
+    (r"\bforce_points\b", "--force-points"),
+    (r"\bforce_model\b", "--force-model"),
+    (r"\bchunk_rows\b", "--chunk-rows"),
+    (r"\brod_lengths\b", "--rod-lengths"),
+    (r"\bactuation\b(?=:)", "--actuation"),
+)
+
+
+def _cli_message(message: str) -> str:
+    """An API error message with the API's names for settings replaced by the flags."""
+    for pattern, flag in _API_NAMES:
+        message = re.sub(pattern, flag, message)
+    return message
+
+
+def _quiet_stdout() -> None:
+    """After a closed pipe: send what is left for stdout to /dev/null (no second error)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -97,11 +249,14 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _demo_all(args: argparse.Namespace) -> int:
     """The main job: the configurations table, then the simulated trajectory experiment."""
-    code = _demo(args)
-    print()
     from rdsr import demo
 
-    return max(code, demo.main(args.out))
+    names = [*demo.OUTPUT_FILES, *demo.PLOT_FILES]
+    _check_outputs(args, [("--out", os.path.join(args.out, n)) for n in names])
+    code = _demo(args)
+    print()
+    sys.stdout.flush()  # the table before the progress bar
+    return max(code, demo.main(args.out, progress=not args.quiet))
 
 
 def _model_from(path: str | None) -> Model:
@@ -109,30 +264,37 @@ def _model_from(path: str | None) -> Model:
 
 
 def _estimate(args: argparse.Namespace) -> int:
-    from rdsr.batch import estimate_log, print_progress
+    from rdsr._progress import bar
+    from rdsr.batch import estimate_log, log_rows
     from rdsr.calibration import Calibration
 
+    inputs = [args.log, args.robot, args.calibration]
+    _check_outputs(args, [("--out", p) for p in _with_metadata(args.out)], inputs)
     model = _model_from(args.robot)
     if args.calibration:
         cal = Calibration.from_toml(args.calibration, robot=model)
     else:
         cal = Calibration.from_model(args.robot or model, r0=args.r0)
     points: list[ArcLength] = list(args.force_points)
-    summary = estimate_log(
-        model,
-        args.log,
-        args.out,
-        calibration=cal,
-        force_points=points,
-        sensor_sigma=args.sensor_sigma,
-        actuator_sigma=args.actuator_sigma,
-        force_prior_sigma=args.prior_sigma,
-        force_model=args.force_model,
-        chunk_rows=args.chunk_rows,
-        progress=None if args.quiet else print_progress(),
-    )
-    if not args.quiet:
-        sys.stderr.write("\n")
+    with bar(log_rows(args.log), "rdsr estimate", "row", enabled=not args.quiet) as b:
+
+        def progress(done: int, failures: int) -> None:
+            b.update(done - b.n)
+            b.set_postfix(failures=failures, refresh=False)
+
+        summary = estimate_log(
+            model,
+            args.log,
+            args.out,
+            calibration=cal,
+            force_points=points,
+            sensor_sigma=args.sensor_sigma,
+            actuator_sigma=args.actuator_sigma,
+            force_prior_sigma=args.prior_sigma,
+            force_model=args.force_model,
+            chunk_rows=args.chunk_rows,
+            progress=progress,
+        )
     print(f"rdsr estimate: {args.log} -> {args.out}")
     print(f"  {summary}")
     return EXIT_OK if summary.failures == 0 else EXIT_NOT_CONVERGED
@@ -144,6 +306,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 
     from rdsr.calibration import Calibration, fit_sensor, robot_sensor_rest_lengths
 
+    _check_outputs(args, [("--out", args.out)], [args.data, args.robot])
     rest = robot_sensor_rest_lengths(args.robot or Model.paper())
     samples: dict[str, tuple[list[float], list[float]]] = {}
     with open(args.data, newline="") as f:
@@ -274,10 +437,12 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _noise_study(args: argparse.Namespace) -> int:
-    if args.trials < 1:
-        raise ValueError(f"--trials: expected an integer >= 1, got {args.trials}")
+    from rdsr._progress import bar
+
     t0 = time.perf_counter()
-    rows = study.paper_noise_study(trials=args.trials, seed=args.seed)
+    total = study.paper_noise_study_trials(args.trials)
+    with bar(total, "noise study", "trial", enabled=not args.quiet) as b:
+        rows = study.paper_noise_study(trials=args.trials, seed=args.seed, progress=b.update)
     wall_s = time.perf_counter() - t0
     if args.json:
         # Strict JSON: a statistic without enough successful trials (NaN) becomes null.
@@ -395,9 +560,8 @@ def _sensitivity(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
     from rdsr import plots
 
+    _check_outputs(args, [("--output", args.output)], [args.robot])
     model, sol, label = _configured_solution(args)
-    if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
-        raise ValueError(f"--scale: expected a number > 0 (N), got {args.scale}")
     path = plots.plot_shape(
         model, sol, args.output, args.at, args.variant, scale=args.scale, title=label
     )
@@ -406,17 +570,45 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from rdsr.reproduce import write_report
+    from rdsr._progress import bar
+    from rdsr.reproduce import report_files, reproduce_steps, write_report
 
+    figures = not args.no_figures
+    _check_outputs(args, [("--output-dir", p) for p in report_files(args.output_dir, figures)])
     t0 = time.perf_counter()
-    path = write_report(args.output_dir, write_figures=not args.no_figures)
+    with bar(reproduce_steps(figures), "rdsr reproduce", "step", enabled=not args.quiet) as b:
+
+        def progress(name: str) -> None:
+            b.set_postfix_str(name, refresh=False)
+            b.update(1)
+
+        path = write_report(args.output_dir, write_figures=figures, progress=progress)
     print(path.read_text(encoding="utf-8"))
     print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
     return EXIT_OK
 
 
+def _add_force(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--force", action="store_true", help="replace existing output files (never an input)"
+    )
+
+
+def _add_quiet(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_robot(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--robot",
+        type=_input_file,
+        metavar="FILE",
+        help="robot file (TOML); default: the paper robot",
+    )
+
+
 def _add_configuration(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
+    _add_robot(p)
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--config", metavar="NAME", help="paper configuration S1..S7")
     which.add_argument(
@@ -440,8 +632,12 @@ def _add_configuration(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``rdsr`` command."""
     parser = argparse.ArgumentParser(
-        prog="rdsr", description="Statics of rod-driven continuum robots (GVS Cosserat model)."
+        prog="rdsr",
+        description="Statics of rod-driven continuum robots (GVS Cosserat model).",
+        epilog=EXIT_STATUS,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"rdsr {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser(
         "demo",
@@ -450,19 +646,32 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument(
         "--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)"
     )
+    _add_force(demo)
+    _add_quiet(demo)
     demo.set_defaults(func=_demo_all)
     conf = sub.add_parser("configurations", help="solve the paper's configurations S1..S7")
     conf.set_defaults(func=_demo)
     est = sub.add_parser("estimate", help="estimate shape and forces for every row of a log")
-    est.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
-    est.add_argument("--log", required=True, metavar="IN", help="input log (.csv or .mcap)")
-    est.add_argument("--out", required=True, metavar="OUT", help="output (.csv or .mcap)")
+    _add_robot(est)
     est.add_argument(
-        "--calibration", metavar="FILE", help="calibration table (TOML; default: the robot's)"
+        "--log", required=True, type=_input_log, metavar="IN", help="input log (.csv or .mcap)"
+    )
+    est.add_argument(
+        "--out",
+        required=True,
+        type=_output_file(".csv", ".mcap"),
+        metavar="OUT",
+        help="output (.csv or .mcap)",
+    )
+    est.add_argument(
+        "--calibration",
+        type=_input_file,
+        metavar="FILE",
+        help="calibration table (TOML; default: the robot's)",
     )
     est.add_argument(
         "--r0",
-        type=float,
+        type=_positive,
         default=None,
         metavar="OHM",
         help="rest resistance for the robot's table",
@@ -474,27 +683,44 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="X,...",
         help="force points: arc lengths in m or 'tip' (default tip)",
     )
-    est.add_argument("--sensor-sigma", type=float, default=5e-4, metavar="M", help="m (5e-4)")
-    est.add_argument("--actuator-sigma", type=float, default=None, metavar="M", help="m (exact)")
-    est.add_argument("--prior-sigma", type=float, default=None, metavar="N", help="force prior")
+    est.add_argument(
+        "--sensor-sigma", type=_positive, default=5e-4, metavar="M", help="m (5e-4)"
+    )
+    est.add_argument(
+        "--actuator-sigma", type=_positive, default=None, metavar="M", help="m (exact)"
+    )
+    est.add_argument(
+        "--prior-sigma", type=_positive, default=None, metavar="N", help="force prior"
+    )
     est.add_argument("--force-model", choices=["free", "orthogonal"], default="free")
-    est.add_argument("--chunk-rows", type=int, default=1000, metavar="N", help="rows per chunk")
-    est.add_argument("--quiet", action="store_true", help="no progress line")
+    est.add_argument(
+        "--chunk-rows", type=_integer(1), default=1000, metavar="N", help="rows per chunk"
+    )
+    _add_force(est)
+    _add_quiet(est)
     est.set_defaults(func=_estimate)
     cal = sub.add_parser("calibrate", help="fit sensor calibrations and save the table")
     cal.add_argument(
         "--data",
         required=True,
+        type=_input_file,
         metavar="CAL.csv",
         help="columns sensor, resistance (ohm) and strain (or length, m)",
     )
-    cal.add_argument("--out", required=True, metavar="TABLE.toml", help="calibration table")
-    cal.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
+    cal.add_argument(
+        "--out",
+        required=True,
+        type=_output_file(".toml"),
+        metavar="TABLE.toml",
+        help="calibration table",
+    )
+    _add_robot(cal)
     cal.add_argument("--kind", choices=["strain", "length"], default="strain")
-    cal.add_argument("--r0", type=float, default=None, metavar="OHM", help="rest resistance")
+    cal.add_argument("--r0", type=_positive, default=None, metavar="OHM", help="rest resistance")
+    _add_force(cal)
     cal.set_defaults(func=_calibrate)
     sim = sub.add_parser("simulate", help="forward statics of one configuration")
-    sim.add_argument("--robot", metavar="FILE", help="robot file (TOML); default: the paper robot")
+    _add_robot(sim)
     act = sim.add_mutually_exclusive_group(required=True)
     act.add_argument(
         "--rod-lengths",
@@ -518,10 +744,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="the paper's simulated noise study (S4, S5; 2 N along x_l and z_l at the tip)",
     )
     noise.add_argument(
-        "--trials", type=int, default=100, help="noisy estimates per row (default 100)"
+        "--trials", type=_integer(1), default=100, help="noisy estimates per row (default 100)"
     )
-    noise.add_argument("--seed", type=int, default=0, help="numpy default_rng seed (default 0)")
+    noise.add_argument(
+        "--seed", type=_integer(0), default=0, help="numpy default_rng seed (default 0)"
+    )
     noise.add_argument("--json", action="store_true", help="print the rows as JSON (SI units)")
+    _add_quiet(noise)
     noise.set_defaults(func=_noise_study)
     sens = sub.add_parser(
         "sensitivity", help="sensitivity ellipsoid(s) of a configuration (docs/method.md section 6)"
@@ -540,17 +769,25 @@ def build_parser() -> argparse.ArgumentParser:
         "plot", help="PNG of the 3-D shape with sensitivity ellipsoids at the given points"
     )
     _add_configuration(plot)
-    plot.add_argument("--output", "-o", required=True, metavar="FILE.png", help="PNG file")
+    plot.add_argument(
+        "--output",
+        "-o",
+        required=True,
+        type=_output_file(".png"),
+        metavar="FILE.png",
+        help="PNG file",
+    )
     plot.add_argument(
         "--variant", choices=VARIANTS, default="exact", help="ellipsoid variant (default exact)"
     )
     plot.add_argument(
         "--scale",
-        type=float,
+        type=_positive,
         default=None,
         metavar="K",
         help="draw semi-axes as K N x sqrt(lambda) (default: chosen, stated in the legend)",
     )
+    _add_force(plot)
     plot.set_defaults(func=_plot)
     rep = sub.add_parser(
         "reproduce",
@@ -563,21 +800,44 @@ def build_parser() -> argparse.ArgumentParser:
         help="writes DIR/reproduction.md and DIR/figures/*.png (default docs)",
     )
     rep.add_argument("--no-figures", action="store_true", help="skip the figures")
+    _add_force(rep)
+    _add_quiet(rep)
     rep.set_defaults(func=_reproduce)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rdsr`` console script; returns the exit status."""
-    args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        args = build_parser().parse_args(argv)
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, inside the handlers below
+        return code
+    except KeyboardInterrupt as e:
+        from rdsr.batch import EstimateInterrupted
+
+        what = str(e) if isinstance(e, EstimateInterrupted) else "interrupted"
+        print(f"rdsr: {what}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_CLOSED_PIPE
     except (ConvergenceError, NonFiniteResult) as e:
-        print(f"rdsr: {e}", file=sys.stderr)
+        print(f"rdsr: {_cli_message(str(e))}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
-    except (RobotFileError, ValueError, OSError) as e:
-        print(f"rdsr: error: {e}", file=sys.stderr)
+    except (OutputError, RobotFileError, ValueError) as e:
+        print(f"rdsr: error: {_one_line(_cli_message(str(e)))}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
+        print(f"rdsr: error: {_one_line(str(e))}", file=sys.stderr)
+        return EXIT_BAD_INPUT  # a path given on the command line that cannot be used
+    except OSError as e:
+        print(f"rdsr: error: {_one_line(str(e))}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED  # an I/O failure while working (disk full, ...)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split("\n"))
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import contextlib
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -34,6 +34,9 @@ END_XZ = (0.32, -0.11)
 WEIGHT_KG = 0.3
 NOISE_M = 0.2e-3
 R0_OHM = 100.0
+#: The files :func:`run` writes into its folder (replacing them); the PNGs with plots.
+OUTPUT_FILES = ("trajectory_log.mcap", "trajectory_estimates.mcap")
+PLOT_FILES = ("shape_first_point.png", "shape_last_point.png", "trajectory_forces.png")
 
 
 def run(
@@ -41,8 +44,11 @@ def run(
     seed: int = 0,
     plots: bool = True,
     noise_m: float = NOISE_M,
+    progress: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
     """Runs the demo, writes its files into ``out_dir`` and returns its figures.
+
+    ``progress(1)`` is called after each of the ``N_POINTS`` trajectory points.
 
     Returns a dict with ``force_rmse`` (N), ``rows``, ``failures``,
     ``lambda_weight`` (m^2/N^2, per point), ``lambda_tangent`` (m^2/N^2),
@@ -89,6 +95,8 @@ def run(
         lam_w[i] = sens.along(weight_dir)
         lam_t[i] = sens.lambda_tangent
         ds[i] = model.strain_sensitivity(command.actuation, weight, at="tip")
+        if progress is not None:
+            progress(1)
 
     schema = LogSchema.from_robot(model, "absolute", "resistance", force_points=("tip",))
     log = out / "trajectory_log.mcap"
@@ -163,9 +171,13 @@ def _plots(
     return files
 
 
-def main(out_dir: str = "out/demo") -> int:
-    """Runs :func:`run` and prints its report; returns the exit code."""
-    r = run(out_dir)
+def main(out_dir: str = "out/demo", progress: bool = False) -> int:
+    """Runs :func:`run` and prints its report (a progress bar on a terminal with
+    ``progress``); returns the exit code."""
+    from rdsr._progress import bar
+
+    with bar(N_POINTS, "demo trajectory", "point", enabled=progress) as b:
+        r = run(out_dir, progress=b.update)
     print("rdsr demo: the paper's trajectory experiment (simulated), bundled paper robot")
     print(
         f"  {N_POINTS} tip targets from (x, z) = {START_XZ} m to {END_XZ} m, "

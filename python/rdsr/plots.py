@@ -36,6 +36,7 @@ from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3-D projection)
 from numpy.typing import NDArray
 
+from rdsr._atomic import atomic_write
 from rdsr._core import Sensitivity, StaticSolution
 from rdsr.model import ArcLength, Model, Variant
 
@@ -55,12 +56,14 @@ def new_figure(width: float = 7.0, height: float = 6.0, dpi: int = 110) -> Figur
 
 
 def save_png(fig: Figure, path: str | os.PathLike[str]) -> Path:
-    """Writes ``fig`` as a PNG file (parent directories created); returns the path."""
+    """Writes ``fig`` as a PNG file (parent directories created; atomically, a failed
+    write leaves an existing file as it was); returns the path."""
     out = Path(path)
     if out.suffix.lower() != ".png":
         raise ValueError(f"path: expected a .png file name, got {os.fspath(path)!r}")
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png")
+    with atomic_write(out, "wb") as f:
+        fig.savefig(f, format="png")
     return out
 
 

@@ -28,11 +28,12 @@ import platform
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from rdsr import __version__
+from rdsr._atomic import atomic_write
 from rdsr._core import Sensitivity, StaticSolution
 from rdsr.model import VARIANTS, Model
 from rdsr.paper import (
@@ -241,21 +242,29 @@ def reproduce_paper(
     *,
     write_figures: bool = True,
     model: Model | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> str:
     """Runs the reproduction on the bundled paper robot (or ``model``) and
     returns the Markdown report. With ``write_figures`` the PNG figures go to
     ``output_dir/figures`` (the report links them relative to ``output_dir``).
     The caller writes the report (``scripts/reproduce_paper.py``,
-    ``rdsr reproduce``: to ``output_dir/reproduction.md``)."""
+    ``rdsr reproduce``: to ``output_dir/reproduction.md``). ``progress(name)`` is
+    called after each of the :func:`reproduce_steps` steps."""
     t0 = time.perf_counter()
     model = Model.paper() if model is None else model
     out = Path(output_dir)
-    t2 = table_ii(model)
-    units = unit_free_check(t2)
-    lve = locked_vs_exact(model)
-    tan = tangential(model)
-    s45 = s4_s5(model)
-    figs = figures(model, out / "figures") if write_figures else []
+
+    def step(name: str, value: Any) -> Any:
+        if progress is not None:
+            progress(name)
+        return value
+
+    t2 = step("Table II", table_ii(model))
+    units = step("unit check", unit_free_check(t2))
+    lve = step("locked vs exact", locked_vs_exact(model))
+    tan = step("tangential study", tangential(model))
+    s45 = step("S4/S5", s4_s5(model))
+    figs = step("figures", figures(model, out / "figures")) if write_figures else []
     elapsed = time.perf_counter() - t0
 
     L: list[str] = []
@@ -592,13 +601,39 @@ def reproduce_paper(
     return "\n".join(L).rstrip() + "\n"
 
 
-def write_report(
-    output_dir: str | os.PathLike[str] = "docs", *, write_figures: bool = True
-) -> Path:
-    """:func:`reproduce_paper` written to ``output_dir/reproduction.md``; returns its path."""
+def reproduce_steps(write_figures: bool = True) -> int:
+    """How many times :func:`reproduce_paper` calls its ``progress``."""
+    return 6 if write_figures else 5
+
+
+def report_files(output_dir: str | os.PathLike[str], write_figures: bool = True) -> list[Path]:
+    """The files :func:`write_report` writes (replacing them)."""
     out = Path(output_dir)
-    text = reproduce_paper(out, write_figures=write_figures)
+    return [out / "reproduction.md", *((out / "figures" / n) for n in FIGURES if write_figures)]
+
+
+#: File names of the figures (in ``output_dir/figures``).
+FIGURES = (
+    "fig4_S1_S3_ellipsoids.png",
+    "fig5_S4_S5_ellipsoids.png",
+    "fig10_tangential_study.png",
+    "ds_direction_S4_S5.png",
+    "ds_magnitude_tangential.png",
+)
+
+
+def write_report(
+    output_dir: str | os.PathLike[str] = "docs",
+    *,
+    write_figures: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> Path:
+    """:func:`reproduce_paper` written to ``output_dir/reproduction.md`` (atomically);
+    returns its path."""
+    out = Path(output_dir)
+    text = reproduce_paper(out, write_figures=write_figures, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "reproduction.md"
-    path.write_text(text, encoding="utf-8")
+    with atomic_write(path, "w", encoding="utf-8") as f:
+        f.write(text)
     return path

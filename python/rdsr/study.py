@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any, Union
+from typing import Any, Callable, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -137,6 +137,7 @@ def noise_study(
     ds: Sequence[float] = NOISE_STUDY_DS,
     trials: int = 200,
     seed: int = 0,
+    progress: Callable[[int], None] | None = None,
 ) -> list[Row]:
     """The paper's simulated noise study (docs/method.md section 7) for one configuration and force.
 
@@ -168,6 +169,8 @@ def noise_study(
         estimator's linearised posterior std at the noise-free measurements
         for this ``sensor_sigma``, N). Statistics with too few successful
         trials are NaN.
+
+    ``progress``, if given, is called as ``progress(1)`` after every trial (for a bar).
     """
     if isinstance(trials, bool) or not isinstance(trials, (int, np.integer)) or trials < 1:
         raise ValueError(f"trials: expected an integer >= 1, got {trials!r}")
@@ -197,6 +200,9 @@ def noise_study(
             except (ValueError, ConvergenceError):
                 failures += 1
                 continue
+            finally:
+                if progress is not None:
+                    progress(1)
             errors.append(r_true.T @ e.forces[0] - fl)
         err = np.array(errors).reshape(-1, 3)
         n = len(err)
@@ -212,21 +218,32 @@ def noise_study(
     return rows
 
 
-def paper_noise_study(trials: int = 200, seed: int = 0, model: Model | None = None) -> list[Row]:
+def paper_noise_study(
+    trials: int = 200,
+    seed: int = 0,
+    model: Model | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> list[Row]:
     """:func:`noise_study` for the paper's four cases: 2 N along x_l and along
     z_l at the tip of S4 and of S5, ds = 0.2, 0.6, 1.0 mm (bundled paper robot
     unless ``model`` is given). Each row also has ``configuration`` and
-    ``axis`` (``"x_l"`` or ``"z_l"``, the loaded axis)."""
+    ``axis`` (``"x_l"`` or ``"z_l"``, the loaded axis). ``progress(1)`` is called
+    after each of the ``paper_noise_study_trials(trials)`` trials."""
     model = Model.paper() if model is None else model
     out: list[Row] = []
     for config, axis in NOISE_STUDY_REPORTED:
         force = np.zeros(3)
         force[0 if axis == "x_l" else 2] = NOISE_STUDY_FORCE
         rows = noise_study(
-            model, CONFIGURATIONS[config], force, "tip", NOISE_STUDY_DS, trials, seed
+            model, CONFIGURATIONS[config], force, "tip", NOISE_STUDY_DS, trials, seed, progress
         )
         out.extend({"configuration": config, "axis": axis, **row} for row in rows)
     return out
+
+
+def paper_noise_study_trials(trials: int) -> int:
+    """How many estimates :func:`paper_noise_study` makes for ``trials`` per row."""
+    return len(NOISE_STUDY_REPORTED) * len(NOISE_STUDY_DS) * int(trials)
 
 
 def format_paper_noise_study(rows: Sequence[dict[str, Any]]) -> str:

@@ -1,10 +1,25 @@
-"""CSV logs: a declaration comment, a header row, one row per sample."""
+"""CSV logs: a header row and one row per sample, described by a JSON metadata file.
+
+A log ``run.csv`` is plain CSV (``pandas.read_csv("run.csv")`` reads it as it is):
+a header row of column names, then one row per sample, an empty cell for a missing
+reading. What the columns hold (the robot, the actuator and sensor kinds, the unit
+of every column) is in the companion file ``run.csv-metadata.json``, named and laid
+out as a W3C "CSV on the Web" metadata file: ``tableSchema.columns`` lists every
+column with its ``schema:unitText``, and the ``rdsr`` object holds the declaration
+(``format``, ``robot``, ``actuators``, ``sensors``). Older logs that declare
+themselves in a first comment line (``# rdsr-log v1 actuators=... sensors=...
+robot=...``) are read as before.
+"""
 
 from __future__ import annotations
 
 import csv
 import itertools
+import json
+import math
 import os
+import re
+from pathlib import Path
 from collections.abc import Iterable, Iterator, Sequence
 from typing import IO, Any, Literal
 
@@ -13,10 +28,10 @@ from numpy.typing import NDArray
 
 from rdsr.logs.data import LogData, _write_all
 from rdsr.logs.reader import LogReader, _Block, _check_for_writing, _chunk_rows, _Source
+from rdsr._atomic import AtomicFile
 from rdsr.logs.schema import (
     _FORCE_COL_RE,
     _POINT_RE,
-    _UNITS,
     ACTUATOR_KINDS,
     FORMAT,
     SENSOR_KINDS,
@@ -24,10 +39,68 @@ from rdsr.logs.schema import (
     LogError,
     LogSchema,
     PathLike,
+    RowStatus,
     SensorKind,
     _kind,
     _robot_names,
 )
+
+#: Suffix of the metadata file beside a CSV file (CSV on the Web's naming).
+METADATA_SUFFIX = "-metadata.json"
+
+
+def metadata_path(path: PathLike) -> Path:
+    """The metadata file of a CSV file: ``run.csv`` -> ``run.csv-metadata.json``."""
+    p = Path(path)
+    return p.with_name(p.name + METADATA_SUFFIX)
+
+
+def csv_metadata(
+    path: PathLike,
+    columns: Sequence[tuple[str, str, str]],
+    rdsr: dict[str, Any],
+) -> dict[str, Any]:
+    """The metadata document of a CSV file: ``columns`` as (name, unit, description)
+    (unit ``"1"``: dimensionless, ``""``: none), ``rdsr`` the rdsr-specific entries."""
+    return {
+        "@context": "http://www.w3.org/ns/csvw",
+        "url": Path(path).name,
+        "dc:conformsTo": rdsr.get("format", FORMAT),
+        "rdsr": rdsr,
+        "tableSchema": {
+            "columns": [
+                {
+                    "name": name,
+                    "titles": name,
+                    **({"schema:unitText": unit} if unit else {}),
+                    "dc:description": text,
+                }
+                for name, unit, text in columns
+            ]
+        },
+    }
+
+
+def write_metadata(path: PathLike, doc: dict[str, Any]) -> Path:
+    """Writes ``doc`` as the metadata file of the CSV file ``path`` (atomically)."""
+    target = metadata_path(path)
+    with AtomicFile(target, "w", newline="\n") as a:
+        json.dump(doc, a.file, indent=1, allow_nan=False)
+        a.file.write("\n")
+    return target
+
+
+def _read_metadata(path: Path) -> dict[str, str]:
+    """The declaration (actuators, sensors, robot) of a log's metadata file."""
+    try:
+        doc = json.loads(path.read_bytes())
+        rdsr = doc["rdsr"]
+        fmt = rdsr["format"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise LogError(f"{path}: not an rdsr metadata file ({type(e).__name__}: {e})") from None
+    if fmt != FORMAT:
+        raise LogError(f"{path}: format {fmt!r}, expected {FORMAT!r}")
+    return {k: str(rdsr[k]) for k in ("actuators", "sensors", "robot") if k in rdsr}
 
 
 class _CsvSource(_Source):
@@ -44,10 +117,14 @@ class _CsvSource(_Source):
             raise ValueError(f"bad_cells: expected 'raise' or 'nan', got {bad_cells!r}")
         self.path = os.fspath(path)
         self._lenient = bad_cells == "nan"
+        self.lenient = self._lenient  # read by LogReader: flag bad times, never raise
         self.bad_cells: dict[int, list[str]] = {}
         self._rows_done = 0
         self._block_rows = max(1, min(int(chunk_rows), 65536))
-        self._f: IO[str] = open(self.path, encoding="utf-8", newline="")  # noqa: SIM115 (kept open)
+        # surrogateescape: a byte that is not UTF-8 reaches the cell (and is reported there)
+        self._f: IO[str] = open(  # noqa: SIM115 (kept open)
+            self.path, encoding="utf-8", errors="surrogateescape", newline=""
+        )
         try:
             self._open(robot, actuators, sensors)
         except BaseException:
@@ -83,18 +160,29 @@ class _CsvSource(_Source):
             break
         if header_line is None:
             raise LogError(f"{self.path}: no header row (expected columns t, actuators, sensors)")
+        if _NOT_UTF8.search(header_line):
+            raise LogError(f"{self.path}: line {line_no}: the header row is not UTF-8")
+        companion = metadata_path(self.path)
+        if companion.exists():
+            meta = _read_metadata(companion)
+            if declared and meta != declared:
+                raise LogError(
+                    f"{self.path}: line {decl_line} declares {declared}, its metadata file "
+                    f"{companion} {meta}"
+                )
+            if not declared:
+                declared, decl_line = meta, 0
         self._header_no = line_no
         where = f"{self.path}: line {line_no}"
+        if decl_line:
+            decl_where = f"{self.path}: line {decl_line}"
+        elif declared:
+            decl_where = f"{companion}"
+        else:
+            decl_where = f"{self.path} (no metadata file {companion.name}, no '# {FORMAT}' line)"
         log_robot = declared.get("robot")
         if log_robot is not None and log_robot != name:
-            raise LogError(
-                f"{self.path}: line {decl_line}: the log is for robot {log_robot!r}, not {name!r}"
-            )
-        decl_where = (
-            f"{self.path}: line {decl_line}"
-            if decl_line
-            else f"{self.path} (no '# {FORMAT} ...' declaration line)"
-        )
+            raise LogError(f"{decl_where}: the log is for robot {log_robot!r}, not {name!r}")
         act_kind = _kind(
             "actuators", actuators, declared.get("actuators"), ACTUATOR_KINDS, decl_where
         )
@@ -118,32 +206,35 @@ class _CsvSource(_Source):
         base = self._header_no
         rows: list[list[str]] = []
         lines: list[int] = []
+        bad: list[int] = []  # indices in ``rows`` of rows without a usable time
         for cells in reader:
             line = base + reader.line_num
             if not cells:
                 continue  # a blank line holds no data
-            if len(cells) != self._ncols:
+            why = _row_problem(cells, self._ncols, self._t_col)
+            if why is not None:
                 if not self._lenient:
                     raise LogError(
-                        f"{self.path}: line {line}: {len(cells)} cells, expected {self._ncols} "
-                        f"(columns {','.join(self._header)})"
+                        f"{self.path}: line {line}: {why} (columns {','.join(self._header)})"
                     )
                 row = self._rows_done + len(rows)
-                self.bad_cells.setdefault(row, []).append(
-                    f"line {line} has {len(cells)} cells, expected {self._ncols}"
-                )
-                cells = (cells + [""] * self._ncols)[: self._ncols]
-                if not cells[self._t_col].strip():
-                    raise LogError(f"{self.path}: line {line}: a truncated row without its time")
+                self.bad_cells.setdefault(row, []).append(f"line {line}: {why}")
+                if len(cells) == 1 or cells[0].lstrip().startswith("#"):
+                    bad.append(len(rows))  # nothing of it is a reading
+                    cells = [""] * self._ncols
+                else:
+                    cells = (cells + [""] * self._ncols)[: self._ncols]
+                    if not cells[self._t_col].strip():
+                        bad.append(len(rows))
             rows.append(cells)
             lines.append(line)
             if len(rows) == self._block_rows:
-                yield self._block(rows, lines)
-                rows, lines = [], []
+                yield self._block(rows, lines, bad)
+                rows, lines, bad = [], [], []
         if rows:
-            yield self._block(rows, lines)
+            yield self._block(rows, lines, bad)
 
-    def _block(self, rows: list[list[str]], lines: list[int]) -> _Block:
+    def _block(self, rows: list[list[str]], lines: list[int], bad: list[int]) -> _Block:
         first = self._rows_done
         self._rows_done += len(rows)
         cells = itertools.chain.from_iterable(rows)
@@ -151,13 +242,36 @@ class _CsvSource(_Source):
             values = np.fromiter(
                 map(float, (c or "nan" for c in cells)), np.float64, count=len(rows) * self._ncols
             ).reshape(len(rows), self._ncols)
+            slow = False
         except ValueError:
             values = self._parse_slow(rows, lines, first)
+            slow = True
+        flags = np.zeros(len(rows), dtype=np.uint8)
+        if self._lenient:
+            if bad:
+                flags[bad] |= int(RowStatus.BAD_TIME)
+            inf = np.isinf(values)
+            inf[:, self._t_col] = False  # a time is checked (and reported) by the reader
+            if inf.any() and not slow:
+                for i, j in zip(*np.nonzero(inf)):
+                    self._note(first + int(i), lines[int(i)], j, rows[int(i)][j], "is not finite")
+            if inf.any():
+                values[inf] = np.nan
+                flags[inf.any(axis=1)] |= int(RowStatus.BAD_CELL)
+            if self.bad_cells:
+                noted = [i for i in range(len(rows)) if first + i in self.bad_cells]
+                flags[noted] |= int(RowStatus.BAD_CELL)
         path = self.path
         return _Block(
             values[:, self._t_col].copy(),
             values[:, self._perm],
             lambda i: f"{path}: line {lines[i]}",
+            flags if flags.any() else None,
+        )
+
+    def _note(self, row: int, line: int, j: int, cell: str, what: str) -> None:
+        self.bad_cells.setdefault(row, []).append(
+            f"column {self._header[j]!r}: {_shown(cell)} {what} (line {line})"
         )
 
     def _parse_slow(
@@ -173,18 +287,38 @@ class _CsvSource(_Source):
                 try:
                     out[i, j] = float(s)
                 except ValueError:
-                    if self._lenient and j != self._t_col:
+                    what = "is not UTF-8" if _NOT_UTF8.search(s) else "is not a number"
+                    if self._lenient:
                         out[i, j] = np.nan
-                        self.bad_cells.setdefault(first + i, []).append(
-                            f"column {self._header[j]!r}: {cell!r} is not a number "
-                            f"(line {lines[i]})"
-                        )
+                        self._note(first + i, lines[i], j, cell, what)
                         continue
                     raise LogError(
                         f"{self.path}: line {lines[i]}, column {self._header[j]!r}: "
-                        f"{cell!r} is not a number"
+                        f"{_shown(cell)} {what}"
                     ) from None
+                if self._lenient and j != self._t_col and math.isinf(out[i, j]):
+                    self._note(first + i, lines[i], j, cell, "is not finite")
         return out
+
+
+#: A byte that was not UTF-8, as ``errors="surrogateescape"`` decodes it.
+_NOT_UTF8 = re.compile("[\udc80-\udcff]")
+
+
+def _shown(cell: str) -> str:
+    """A cell for a message: its repr, a byte that is not UTF-8 shown as ``\\xNN``."""
+    return repr(cell.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace"))
+
+
+def _row_problem(cells: list[str], ncols: int, t_col: int) -> str | None:
+    """Why a row of cells is not a data row (a comment, one quoted cell, a wrong count)."""
+    if cells[0].lstrip().startswith("#"):
+        return "a comment line after the header"
+    if len(cells) == ncols:
+        return None
+    if len(cells) == 1 and "," in cells[0]:
+        return f"the whole row is one quoted cell, expected {ncols} cells"
+    return f"{len(cells)} cells, expected {ncols}"
 
 
 def _parse_declaration(body: str, where: str) -> dict[str, str]:
@@ -250,10 +384,14 @@ def _check_columns(found: Sequence[str], schema: LogSchema, where: str) -> None:
 
 
 class CsvLogWriter:
-    """Writes a CSV log chunk by chunk (see the module doc for the layout).
+    """Writes a CSV log chunk by chunk and its metadata file (see the module doc).
+
+    The rows go to a temporary file beside ``path``; :meth:`close` renames it onto
+    ``path`` (replacing a file there) and writes ``path``'s metadata file. Leaving a
+    ``with`` block by an exception (or :meth:`abort`) leaves both as they were.
 
     Args:
-        path: the file (overwritten).
+        path: the file.
         schema: the log's columns and kinds.
     """
 
@@ -262,13 +400,8 @@ class CsvLogWriter:
         self.schema = schema
         self._prev: tuple[float, str] | None = None
         self._rows = 0
-        self._f: IO[str] = open(self.path, "w", encoding="utf-8", newline="")  # noqa: SIM115
-        act_u, sen_u = _UNITS[schema.actuators], _UNITS[schema.sensors]
-        self._f.write(schema.declaration() + "\n")
-        self._f.write(
-            f"# units: t s; actuators {act_u}; sensors {sen_u}; forces N (global frame); "
-            "empty cell = missing reading\n"
-        )
+        self._out = AtomicFile(self.path, "w", encoding="utf-8", newline="")
+        self._f: IO[str] = self._out.file
         self._f.write(",".join(schema.columns) + "\n")
 
     def write(self, data: LogData) -> None:
@@ -282,14 +415,43 @@ class CsvLogWriter:
         self._rows += len(data)
 
     def close(self) -> None:
-        """Flushes and closes the file."""
-        self._f.close()
+        """Puts the file in place (with its metadata file). Idempotent."""
+        if not self._out.done:
+            self._out.commit()
+            write_metadata(self.path, log_metadata(self.path, self.schema))
+
+    def abort(self) -> None:
+        """Drops what was written; the file stays as it was."""
+        self._out.discard()
 
     def __enter__(self) -> CsvLogWriter:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def log_metadata(path: PathLike, schema: LogSchema) -> dict[str, Any]:
+    """The metadata document of a CSV log (see the module doc)."""
+    units = schema.units
+    text = {"t": "time"}
+    kind = {"absolute": "reading", "length_change": "length change"}[schema.actuators]
+    text.update({n: f"actuator {n}: {kind}" for n in schema.actuator_names})
+    text.update({n: f"sensor {n}: {schema.sensors}" for n in schema.sensor_names})
+    text.update({n: f"force truth {n[1]} at {n[3:]}, global frame" for n in schema.force_columns})
+    rdsr = {
+        "format": FORMAT,
+        "robot": schema.robot,
+        "actuators": schema.actuators,
+        "sensors": schema.sensors,
+        "force_points": list(schema.force_points),
+        "missing": "an empty cell is a missing reading",
+    }
+    cols = [(c, units[c], text[c]) for c in schema.columns]
+    return csv_metadata(path, cols, rdsr)
 
 
 def write_csv(

@@ -25,6 +25,8 @@ class LogData:
         sensors: shape (n, n_sensors), ohm / strain / m (see ``schema.sensors``).
         forces: force truth, N, global frame, shape (n, n_points, 3) (n_points may be 0).
         first_row: index of this chunk's first row in the whole log (0-based).
+        flags: reading flags per row (:class:`RowStatus` ``BAD_CELL``/``BAD_TIME`` set by
+            a lenient reader), shape (n,) uint8, or ``None`` (none); part of :attr:`status`.
     """
 
     schema: LogSchema
@@ -33,6 +35,7 @@ class LogData:
     sensors: NDArray[np.float64]
     forces: NDArray[np.float64] | None = None
     first_row: int = 0
+    flags: NDArray[np.uint8] | None = None
 
     def __post_init__(self) -> None:
         s = self.schema
@@ -63,9 +66,20 @@ class LogData:
                 )
         for name, arr in (("t", t), ("actuators", act), ("sensors", sen), ("forces", forces)):
             object.__setattr__(self, name, arr)
+        if self.flags is not None:
+            flags = np.asarray(self.flags, dtype=np.uint8)
+            if flags.shape != (n,):
+                raise ValueError(f"LogData.flags: expected shape ({n},), got {flags.shape}")
+            object.__setattr__(self, "flags", flags)
 
     @classmethod
-    def from_columns(cls, schema: LogSchema, columns: ArrayLike, first_row: int = 0) -> LogData:
+    def from_columns(
+        cls,
+        schema: LogSchema,
+        columns: ArrayLike,
+        first_row: int = 0,
+        flags: NDArray[np.uint8] | None = None,
+    ) -> LogData:
         """From a (n, len(schema.columns)) array in canonical column order (``t`` first)."""
         cols = np.asarray(columns, dtype=np.float64)
         nc = len(schema.columns)
@@ -80,6 +94,7 @@ class LogData:
             cols[:, 1 + na : 1 + na + ns],
             forces if schema.force_points else None,
             first_row,
+            flags,
         )
 
     @classmethod
@@ -106,7 +121,30 @@ class LogData:
             np.concatenate([p.sensors for p in parts]),
             np.concatenate([p.forces for p in parts]) if schema.force_points else None,
             parts[0].first_row,
+            None
+            if all(p.flags is None for p in parts)
+            else np.concatenate([p.reading_flags for p in parts]),
         )
+
+    def select(self, rows: Any) -> LogData:
+        """The rows picked by ``rows`` (a slice, a boolean mask or indices), in order;
+        ``first_row`` is kept (the chunk's, not the picked rows' own)."""
+        forces = self.forces[rows] if self.schema.force_points else None  # type: ignore[index]
+        flags = None if self.flags is None else self.flags[rows]
+        return LogData(
+            self.schema,
+            self.t[rows],
+            self.actuators[rows],
+            self.sensors[rows],
+            forces,
+            self.first_row,
+            flags,
+        )
+
+    @property
+    def reading_flags(self) -> NDArray[np.uint8]:
+        """The reader's flags per row (``BAD_CELL``, ``BAD_TIME``; zeros if none), (n,)."""
+        return np.zeros(len(self), dtype=np.uint8) if self.flags is None else self.flags
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -135,7 +173,7 @@ class LogData:
     @property
     def status(self) -> NDArray[np.uint8]:
         """:class:`RowStatus` flags per row, shape (n,): 0 where the row is complete."""
-        st = np.zeros(len(self), dtype=np.uint8)
+        st = self.reading_flags.copy()
         st[np.isnan(self.actuators).any(axis=1)] |= int(RowStatus.ACTUATOR_NAN)
         st[np.isnan(self.sensors).any(axis=1)] |= int(RowStatus.SENSOR_NAN)
         st[np.isnan(self.forces_flat).any(axis=1)] |= int(RowStatus.FORCE_NAN)

@@ -12,6 +12,7 @@ from typing import IO, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from rdsr._atomic import AtomicFile
 from rdsr.logs.data import LogData, _write_all
 from rdsr.logs.reader import LogReader, _Block, _check_for_writing, _chunk_rows, _Source
 from rdsr.logs.schema import (
@@ -345,7 +346,7 @@ def _decode_json_row(
 ) -> tuple[float | None, NDArray[np.float64]]:
     """(t or None, values in ``fields`` order; null -> NaN) of one JSON message."""
     try:
-        obj = json.loads(msg.data)
+        obj = json.loads(msg.data, parse_int=float, parse_constant=_no_constant)
     except (UnicodeDecodeError, ValueError) as e:
         raise LogError(f"{_msg_where(path, msg)}: not JSON: {e}") from None
     if not isinstance(obj, dict):
@@ -366,7 +367,16 @@ def _decode_json_row(
     if type(t) not in _NUMBER_TYPES:
         raise LogError(f"{_msg_where(path, msg)}, column 't': {t!r} is not a number")
     values = np.array(raw, dtype=np.float64)  # None -> NaN
+    if np.isinf(values).any():  # 1e999 or a 400-digit integer parse as infinity
+        f = fields[int(np.flatnonzero(np.isinf(values))[0])]
+        raise LogError(f"{_msg_where(path, msg)}, column {f!r}: the number is out of range")
+    if t is not None and not math.isfinite(t):
+        raise LogError(f"{_msg_where(path, msg)}, column 't': the number is out of range")
     return (None if t is None else float(t)), values
+
+
+def _no_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a JSON number")
 
 
 def _msg_where(path: str, msg: _Msg) -> str:
@@ -404,8 +414,12 @@ def _ns(t: float, where: str) -> int:
 class McapLogWriter:
     """Writes an MCAP log chunk by chunk (see the module doc for the layout).
 
+    The file is written to a temporary file beside ``path`` and renamed onto ``path``
+    (replacing a file there) by :meth:`close`; an exception inside a ``with`` block
+    (or :meth:`abort`) leaves ``path`` as it was.
+
     Args:
-        path: the file (overwritten).
+        path: the file.
         schema: the log's columns and kinds.
         estimate_fields: names of the numeric fields of ``/rdsr/estimate`` messages (e.g.
             ``("fx_tip", "fy_tip", "fz_tip")``, N, global); empty = no estimate channel.
@@ -434,7 +448,8 @@ class McapLogWriter:
         self._prev_ns = -1
         self._rows = 0
         self._est_prev: float | None = None
-        self._f: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (kept open)
+        self._out = AtomicFile(self.path, "wb")
+        self._f: IO[bytes] = self._out.file
         self._w = mc.writer.Writer(self._f, compression=types[compression])
         self._w.start(profile="", library="rdsr.logs")
         base = {"format": FORMAT, "robot": schema.robot}
@@ -532,19 +547,32 @@ class McapLogWriter:
     def _add(self, topic: str, ns: int, payload: bytes) -> None:
         self._w.add_message(self._ch[topic], log_time=ns, data=payload, publish_time=ns)
 
+    def add_metadata(self, name: str, values: Mapping[str, str]) -> None:
+        """Adds an MCAP metadata record (``name``, string keys and values)."""
+        self._w.add_metadata(name, {str(k): str(v) for k, v in values.items()})
+
     def close(self) -> None:
-        """Writes the summary and closes the file."""
-        if not self._f.closed:
+        """Writes the summary and puts the file in place. Idempotent."""
+        if not self._out.done:
             try:
                 self._w.finish()
-            finally:
-                self._f.close()
+            except BaseException:
+                self._out.discard()
+                raise
+            self._out.commit()
+
+    def abort(self) -> None:
+        """Drops what was written; the file stays as it was."""
+        self._out.discard()
 
     def __enter__(self) -> McapLogWriter:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
 
 
 @dataclass(frozen=True, eq=False)

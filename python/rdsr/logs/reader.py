@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rdsr.logs.data import LogData
-from rdsr.logs.schema import LogError, LogSchema
+from rdsr.logs.schema import LogError, LogSchema, RowStatus
 
 if TYPE_CHECKING:
     from rdsr.logs.csv_log import CsvLogWriter
@@ -20,11 +20,13 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True, eq=False)
 class _Block:
-    """Rows from a source: times (k,), values (k, n_data_columns), where(i) for messages."""
+    """Rows from a source: times (k,), values (k, n_data_columns), where(i) for messages,
+    and the source's :class:`RowStatus` flags per row (k,) (``None``: none)."""
 
     t: NDArray[np.float64]
     values: NDArray[np.float64]
     where: Callable[[int], str]
+    flags: NDArray[np.uint8] | None = None
 
 
 class _Source(abc.ABC):
@@ -94,31 +96,50 @@ class LogReader:
     def _chunks(self) -> Iterator[LogData]:
         schema = self.schema
         columns = schema.data_columns
-        pending: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
+        lenient = bool(getattr(self._source, "lenient", False))
+        pending: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.uint8]]] = []
         n_pending = 0
         row = 0
+        seen = 0  # rows of the blocks so far
         prev: tuple[float, str] | None = None
         try:
             for block in self._source.blocks():
-                prev = _check_block(block, columns, prev)
-                pending.append((block.t, block.values))
-                n_pending += block.t.shape[0]
+                k_rows = block.t.shape[0]
+                flags = (
+                    np.zeros(k_rows, dtype=np.uint8) if block.flags is None else block.flags.copy()
+                )
+                if lenient:
+                    prev = _check_block_lenient(block, columns, flags, prev, self._note(seen))
+                else:
+                    prev = _check_block(block, columns, prev)
+                seen += k_rows
+                pending.append((block.t, block.values, flags))
+                n_pending += k_rows
                 if n_pending >= self._chunk_rows:
-                    t = np.concatenate([p[0] for p in pending])
-                    v = np.concatenate([p[1] for p in pending])
+                    t, v, f = (np.concatenate([p[j] for p in pending]) for j in range(3))
                     k, start = self._chunk_rows, 0
                     while n_pending - start >= k:
-                        yield _make_chunk(schema, t[start : start + k], v[start : start + k], row)
+                        part = slice(start, start + k)
+                        yield _make_chunk(schema, t[part], v[part], row, f[part])
                         start += k
                         row += k
-                    pending = [(t[start:], v[start:])] if start < n_pending else []
+                    pending = [(t[start:], v[start:], f[start:])] if start < n_pending else []
                     n_pending -= start
             if n_pending:
-                t = np.concatenate([p[0] for p in pending])
-                v = np.concatenate([p[1] for p in pending])
-                yield _make_chunk(schema, t, v, row)
+                t, v, f = (np.concatenate([p[j] for p in pending]) for j in range(3))
+                yield _make_chunk(schema, t, v, row, f)
         finally:
             self._source.close()
+
+
+    def _note(self, first: int) -> Callable[[int, str], None]:
+        """Records a lenient reader's reason for row ``first + i`` of the log."""
+        cells: dict[int, list[str]] = self._source.bad_cells  # type: ignore[attr-defined]
+
+        def note(i: int, reason: str) -> None:
+            cells.setdefault(first + i, []).append(reason)
+
+        return note
 
 
 def _chunk_rows(chunk_rows: Any) -> int:
@@ -128,9 +149,53 @@ def _chunk_rows(chunk_rows: Any) -> int:
 
 
 def _make_chunk(
-    schema: LogSchema, t: NDArray[np.float64], values: NDArray[np.float64], first_row: int
+    schema: LogSchema,
+    t: NDArray[np.float64],
+    values: NDArray[np.float64],
+    first_row: int,
+    flags: NDArray[np.uint8] | None = None,
 ) -> LogData:
-    return LogData.from_columns(schema, np.column_stack([t, values]), first_row)
+    if flags is not None and not flags.any():
+        flags = None
+    return LogData.from_columns(schema, np.column_stack([t, values]), first_row, flags)
+
+
+def _check_block_lenient(
+    block: _Block,
+    columns: Sequence[str],
+    flags: NDArray[np.uint8],
+    prev: tuple[float, str] | None,
+    note: Callable[[int, str], None],
+) -> tuple[float, str] | None:
+    """:func:`_check_block` that flags instead of raising: a row whose time is not finite
+    or not after the last good row's gets ``BAD_TIME`` (its values are kept), an infinite
+    value becomes NaN with ``BAD_CELL``. Returns the last good row's (t, where)."""
+    t, v = block.t, block.values
+    if t.shape[0] == 0:
+        return prev
+    inf = np.isinf(v)
+    if inf.any():
+        for i, j in zip(*np.nonzero(inf)):
+            note(int(i), f"column {columns[j]!r}: {float(v[i, j])!r} is not finite")
+        v[inf] = np.nan
+        flags[inf.any(axis=1)] |= int(RowStatus.BAD_CELL)
+    t_all = t if prev is None else np.concatenate([[prev[0]], t])
+    if np.all(np.isfinite(t)) and np.all(np.diff(t_all) > 0.0):
+        last = t.shape[0] - 1
+        return float(t[last]), block.where(last)
+    for i, ti in enumerate(t.tolist()):
+        if flags[i] & RowStatus.BAD_TIME:
+            continue  # the source already said why
+        if not np.isfinite(ti):
+            flags[i] |= int(RowStatus.BAD_TIME)
+            note(i, f"time {ti!r} is not a finite number (s)")
+        elif prev is not None and ti <= prev[0]:
+            flags[i] |= int(RowStatus.BAD_TIME)
+            what = "duplicate timestamp" if ti == prev[0] else "timestamps not sorted"
+            note(i, f"{what}: t = {ti!r} s is not after t = {prev[0]!r} s ({prev[1]})")
+        else:
+            prev = (float(ti), block.where(i))
+    return prev
 
 
 def _check_block(

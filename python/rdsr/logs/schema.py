@@ -40,12 +40,22 @@ class LogError(ValueError):
 
 
 class RowStatus(enum.IntFlag):
-    """Per-row flags of :attr:`LogData.status`: which groups of columns hold a NaN."""
+    """Per-row flags of :attr:`LogData.status`.
+
+    ``ACTUATOR_NAN``, ``SENSOR_NAN``, ``FORCE_NAN``: a column of that group holds NaN (a
+    missing reading). A lenient reader (``bad_cells="nan"``) adds ``BAD_CELL`` (a cell
+    that was not a finite number, or not UTF-8, was read as NaN) and ``BAD_TIME`` (the
+    row has no usable time: missing, not a number, not finite, a duplicate or earlier
+    than the row before it, a comment line or a quoted line in the data); the reason of
+    each is in :attr:`LogReader.bad_cells`.
+    """
 
     COMPLETE = 0
     ACTUATOR_NAN = 1
     SENSOR_NAN = 2
     FORCE_NAN = 4
+    BAD_CELL = 8
+    BAD_TIME = 16
 
 
 
