@@ -23,7 +23,9 @@ then ``tip_x, tip_y, tip_z`` (m, global), ``converged`` (integer 1/0),
 error message, corrupt cells). The CSV output is plain CSV (``pandas.read_csv``
 reads it, ``converged``/``iterations``/``status_code`` as integers); its metadata
 file ``<out>-metadata.json`` (:mod:`rdsr.logs.csv_log`) gives every column's unit,
-the estimator settings and ``complete`` (false in a partial output). ``status`` is ``ok`` only when the row's estimate is ``ok``
+the estimator settings and ``complete`` (false in a partial output).
+
+``status`` is ``ok`` only when the row's estimate is ``ok``
 (:attr:`rdsr.Estimate.status`); a row without an estimate is ``not_estimated``
 (missing actuator values, no sensor value) or ``error`` (bad input, unobservable
 force directions), one that reached no verified minimum ``not_converged``. A row a
@@ -150,8 +152,11 @@ class BatchSummary:
             f"rows {self.rows}, failures {self.failures}, {self.seconds:.2f} s "
             f"({self.rows_per_second:.0f} rows/s), force RMSE {rmse} over {self.truth_rows} rows"
             f"; status: {counts}"
-            + (f"; {self.unplaced} rows without a usable time not in the MCAP output"
-               if self.unplaced else "")
+            + (
+                f"; {self.unplaced} rows without a usable time not in the MCAP output"
+                if self.unplaced
+                else ""
+            )
         )
 
 

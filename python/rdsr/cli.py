@@ -33,7 +33,7 @@ import re
 import sys
 import time
 from collections.abc import Iterable, Sequence
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -175,11 +175,15 @@ def _with_metadata(path: str) -> list[str]:
 
 #: How a message of the Python API names a setting, and the command line's name for it.
 _API_NAMES: tuple[tuple[str, str], ...] = (
-    (r"set it with with_r0\(\.\.\.\) or Calibration\.from_model\(\.\.\., r0=\.\.\.\)",
-     "pass --r0 OHM or a --calibration table with r0"),
+    (
+        r"set it with with_r0\(\.\.\.\) or Calibration\.from_model\(\.\.\., r0=\.\.\.\)",
+        "pass --r0 OHM or a --calibration table with r0",
+    ),
     (r"set it with with_r0\b(\(\.\.\.\))?", "pass --r0 OHM or a --calibration table with r0"),
-    (r"set it with with_rest_lengths\(\.\.\.\)",
-     "give rest_length in the --calibration table or use a --robot file that has them"),
+    (
+        r"set it with with_rest_lengths\(\.\.\.\)",
+        "give rest_length in the --calibration table or use a --robot file that has them",
+    ),
     (r"\bwith_r0\(\.\.\.\)|\bwith_r0\b", "--r0"),
     (r"\bforce_prior_sigma\b", "--prior-sigma"),
     (r"\bsensor_sigma\b", "--sensor-sigma"),
@@ -683,15 +687,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="X,...",
         help="force points: arc lengths in m or 'tip' (default tip)",
     )
-    est.add_argument(
-        "--sensor-sigma", type=_positive, default=5e-4, metavar="M", help="m (5e-4)"
-    )
+    est.add_argument("--sensor-sigma", type=_positive, default=5e-4, metavar="M", help="m (5e-4)")
     est.add_argument(
         "--actuator-sigma", type=_positive, default=None, metavar="M", help="m (exact)"
     )
-    est.add_argument(
-        "--prior-sigma", type=_positive, default=None, metavar="N", help="force prior"
-    )
+    est.add_argument("--prior-sigma", type=_positive, default=None, metavar="N", help="force prior")
     est.add_argument("--force-model", choices=["free", "orthogonal"], default="free")
     est.add_argument(
         "--chunk-rows", type=_integer(1), default=1000, metavar="N", help="rows per chunk"

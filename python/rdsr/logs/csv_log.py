@@ -19,16 +19,16 @@ import json
 import math
 import os
 import re
-from pathlib import Path
 from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
 from typing import IO, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rdsr._atomic import AtomicFile
 from rdsr.logs.data import LogData, _write_all
 from rdsr.logs.reader import LogReader, _Block, _check_for_writing, _chunk_rows, _Source
-from rdsr._atomic import AtomicFile
 from rdsr.logs.schema import (
     _FORCE_COL_RE,
     _POINT_RE,
@@ -307,7 +307,7 @@ _NOT_UTF8 = re.compile("[\udc80-\udcff]")
 
 def _shown(cell: str) -> str:
     """A cell for a message: its repr, a byte that is not UTF-8 shown as ``\\xNN``."""
-    return repr(cell.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace"))
+    return "'" + cell.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace") + "'"
 
 
 def _row_problem(cells: list[str], ncols: int, t_col: int) -> str | None:

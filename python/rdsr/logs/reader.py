@@ -131,7 +131,6 @@ class LogReader:
         finally:
             self._source.close()
 
-
     def _note(self, first: int) -> Callable[[int, str], None]:
         """Records a lenient reader's reason for row ``first + i`` of the log."""
         cells: dict[int, list[str]] = self._source.bad_cells  # type: ignore[attr-defined]
