@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sets up everything the project needs on a fresh machine (python3.11, pip and
 # cargo present): a virtualenv in .venv with numpy, pytest, ruff, matplotlib,
-# maturin and mcap/mcap-ros2-support (MCAP logs), and the rdsr package with its
+# maturin, mcap/mcap-ros2-support (MCAP logs), tqdm (progress bars) and pandas (the
+# tests read the CSV outputs with pandas.read_csv), and the rdsr package with its
 # Rust extension (rdsr._core) built in release mode and installed in editable mode.
 #
 # Idempotent and quick when already done: packages are reinstalled only when
@@ -15,7 +16,8 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 VENV="$ROOT/.venv"
-PACKAGES=("numpy" "pytest" "ruff" "matplotlib" "maturin>=1.16,<2" "mcap>=1.1" "mcap-ros2-support>=0.5")
+PACKAGES=("numpy" "pytest" "ruff" "matplotlib" "maturin>=1.16,<2" "mcap>=1.1" "mcap-ros2-support>=0.5"
+    "tqdm>=4.60" "pandas")
 
 if [[ ! -x "$VENV/bin/python" ]]; then
     PY="${RDSR_PYTHON:-}"

@@ -38,8 +38,8 @@ def test_console_script_is_installed() -> None:
     assert (Path(sys.executable).parent / "rdsr").is_file()
 
 
-def test_demo_prints_every_configuration(paper: rdsr.Model) -> None:
-    proc = run("demo")
+def test_demo_prints_every_configuration(paper: rdsr.Model, tmp_path: Path) -> None:
+    proc = run("demo", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
     assert "tip x" in proc.stdout and "[mm]" in proc.stdout and "[N]" in proc.stdout

@@ -45,7 +45,7 @@ def test_calibrate_recovers_the_table(tmp_path: Path) -> None:
     # A sensor the robot does not have is an error naming it.
     with open(data, "a", newline="") as f:
         csv.writer(f).writerow(["S99", "100.0", "0.0"])
-    bad = _run("calibrate", "--data", str(data), "--out", str(out), "--r0", "100")
+    bad = _run("calibrate", "--data", str(data), "--out", str(out), "--r0", "100", "--force")
     assert bad.returncode == 2 and "S99" in bad.stderr
 
 

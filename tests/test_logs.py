@@ -175,8 +175,7 @@ def test_declaration_and_overrides(tmp_path: Path, paper: rdsr.Model, data: LogD
     reader = logs.read_csv(path, paper, actuators="length_change", sensors="strain")
     assert reader.schema.actuators == "length_change" and reader.schema.sensors == "strain"
     reader.close()
-    lines = path.read_text().splitlines()
-    (tmp_path / "plain.csv").write_text("\n".join(lines[2:]) + "\n")  # no comment lines
+    (tmp_path / "plain.csv").write_text(path.read_text())  # no metadata file, no comment
     with pytest.raises(LogError, match="does not declare actuators="):
         logs.read_csv(tmp_path / "plain.csv", paper)
     back = logs.read_all(

@@ -18,17 +18,31 @@ column              content
                     ``tip`` or an arc length in m (``fx_0.16``)
 ==================  ==========================================================
 
-**CSV** (``write_csv``, ``read_csv``): comment lines first, then a header row of
-column names, then one row per sample. The first comment line declares the log::
+**CSV** (``write_csv``, ``read_csv``): plain CSV that ``pandas.read_csv(path)`` reads
+as it is: a header row of column names, then one row per sample. What the columns
+hold is in the metadata file beside it, ``<file>-metadata.json`` (the naming and
+layout of W3C "CSV on the Web"): the declaration (``rdsr.format = "rdsr-log v1"``,
+``robot``, ``actuators``, ``sensors``) and every column's unit
+(``tableSchema.columns[].schema:unitText``)::
 
-    # rdsr-log v1 actuators=absolute sensors=resistance robot=rdsr_2module
-    # units: t s; actuators m; sensors ohm; forces N (global frame)
-    t,rod1,rod2,rod3,rod4,rod5,rod6,S1,...,S18,fx_tip,fy_tip,fz_tip
-    0.0,0.16,0.16,0.16,0.32,0.32,0.32,101.2,...,0.0,0.0,0.0
+    run.csv                 t,rod1,rod2,rod3,rod4,rod5,rod6,S1,...,S18,fx_tip,fy_tip,fz_tip
+                            0.0,0.16,0.16,0.16,0.32,0.32,0.32,101.2,...,0.0,0.0,0.0
+    run.csv-metadata.json   {"@context": "http://www.w3.org/ns/csvw", "url": "run.csv",
+                             "rdsr": {"format": "rdsr-log v1", "robot": "rdsr_2module",
+                                      "actuators": "absolute", "sensors": "resistance", ...},
+                             "tableSchema": {"columns": [{"name": "t",
+                                                          "schema:unitText": "s", ...}, ...]}}
 
-The reader's ``actuators=``/``sensors=`` arguments override the declaration. Columns
-may come in any order (they are matched by name); floats are written with ``repr``
-(exact round trip); an empty cell (or ``nan``) is a missing reading.
+Logs of earlier versions declare themselves in comment lines before the header
+(``# rdsr-log v1 actuators=absolute sensors=resistance robot=rdsr_2module``); they
+are read as before (a log with both must agree). The reader's
+``actuators=``/``sensors=`` arguments override the declaration. Columns may come in
+any order (they are matched by name); floats are written with ``repr`` (exact round
+trip); an empty cell (or ``nan``) is a missing reading. A lenient reader
+(``bad_cells="nan"``) never stops on a bad row: a cell that is not a finite number
+or not UTF-8, a fully quoted row, a comment line after the header, a duplicate or
+unsorted timestamp are flagged (:class:`RowStatus` ``BAD_CELL``, ``BAD_TIME``) with
+their reason in :attr:`LogReader.bad_cells`.
 
 **MCAP** (``write_mcap``, ``read_mcap``; needs the ``mcap`` package, extra
 ``rdsr[mcap]``): JSON messages with JSON-schema channels ``/rdsr/actuators``
@@ -51,7 +65,9 @@ so a log larger than memory is processed chunk by chunk; :func:`read_all` joins
 them. Nothing is dropped or reordered: a missing reading is kept as NaN and flagged
 in :attr:`LogData.status` (:class:`RowStatus`), so batch estimation can keep every
 row. Bad input raises :class:`LogError` (a ``ValueError``) naming the file, the
-line or message, and the column.
+line or message, and the column (a lenient CSV reader flags it instead). Every writer
+writes to a temporary file and renames it into place when closed; an exception
+inside its ``with`` block leaves an existing file as it was.
 
 Modules: :mod:`~rdsr.logs.schema` (columns, kinds, errors, row flags),
 :mod:`~rdsr.logs.data` (:class:`LogData`), :mod:`~rdsr.logs.reader` (the one reader),

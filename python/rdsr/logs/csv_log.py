@@ -477,10 +477,14 @@ def read_csv(
             and the actuator and sensor column names.
         chunk_rows: rows per chunk.
         actuators, sensors: override the file's declaration.
-        bad_cells: ``"raise"`` (default): a non-numeric data cell or a row with the wrong
-            number of cells is a :class:`LogError`; ``"nan"``: it is read as NaN (missing
-            cells too) and listed in :attr:`LogReader.bad_cells`, so batch estimation keeps
-            the row with its status. A bad time cell is always an error.
+        bad_cells: ``"raise"`` (default): a non-numeric, infinite or non-UTF-8 cell, a row
+            with the wrong number of cells, a comment line after the header or a bad
+            timestamp is a :class:`LogError`. ``"nan"`` (lenient; it never raises on a
+            row): a bad cell is read as NaN and its row flagged ``BAD_CELL``; a row without
+            a usable time (a missing, non-numeric, infinite, duplicate or earlier time, a
+            comment line, a fully quoted row) is kept, flagged ``BAD_TIME``; the reason of
+            each is in :attr:`LogReader.bad_cells`, so batch estimation keeps the row with
+            its status.
 
     Raises:
         LogError: on opening (declaration, robot, columns) or while iterating (cells,
