@@ -551,6 +551,32 @@ def test_api_errors_name_the_cli_flags(tmp_path: Path, log12) -> None:  # type: 
     assert not out.exists() and _no_temp_files(tmp_path)
 
 
+@pytest.mark.parametrize(
+    ("args", "flag", "api"),
+    [
+        (["simulate", "--rod-lengths", "0.16,0.16"], "--rod-lengths:", "lengths:"),
+        (["sensitivity", "--config", "S1", "--at", "5"], "--at:", "at:"),
+        (["estimate", "--force-points", "5"], "`--force-points`", "force_points"),
+    ],
+)
+def test_settings_the_api_rejects_are_named_by_their_flags(
+    tmp_path: Path,
+    log12,  # type: ignore[no-untyped-def]
+    args: list[str],
+    flag: str,
+    api: str,
+) -> None:
+    if args[0] == "estimate":
+        log = _write_log(tmp_path / "log.csv", log12[0])
+        args = [*args, "--log", str(log), "--out", str(tmp_path / "e.csv"), "--r0", R0]
+    proc = run(*args)
+    assert proc.returncode == 2, proc.stderr
+    message = proc.stderr.strip()
+    assert len(message.splitlines()) == 1 and message.startswith("rdsr: error: ")
+    assert flag in message and f"error: {api}" not in message
+    assert not (tmp_path / "e.csv").exists()  # refused before any output
+
+
 def test_failed_rows_exit_1(tmp_path: Path, log12) -> None:  # type: ignore[no-untyped-def]
     data, _ = log12
     act = data.actuators.copy()

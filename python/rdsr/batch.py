@@ -372,6 +372,7 @@ def estimate_log(
             trackers[missing] = Tracker(Estimator(model, sensor_mask=mask, **settings))
         return trackers[missing]
 
+    tracker_for(())  # bad settings (force points, sigmas) raise here, before any output
     rows = failures = truth_rows = 0
     counts = dict.fromkeys(STATUSES, 0)
     sq_err = 0.0

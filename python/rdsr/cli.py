@@ -192,6 +192,8 @@ _API_NAMES: tuple[tuple[str, str], ...] = (
     (r"\bforce_model\b", "--force-model"),
     (r"\bchunk_rows\b", "--chunk-rows"),
     (r"\brod_lengths\b", "--rod-lengths"),
+    (r"^lengths:", "--rod-lengths:"),  # Model.actuation_from_rod_lengths(lengths)
+    (r"^at:", "--at:"),
     (r"\bactuation\b(?=:)", "--actuation"),
 )
 
