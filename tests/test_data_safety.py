@@ -460,6 +460,28 @@ def test_lenient_csv_keeps_every_row_with_its_reason(
         assert np.max(np.abs(f4 - truth[4])) < 1e-4
 
 
+def test_a_stray_quote_spoils_only_its_own_row(tmp_path: Path, log12) -> None:  # type: ignore[no-untyped-def]
+    """An unterminated quote in a cell: CSV quoting would swallow the lines after it; a
+    log row is one line, so the rows after it are read and estimated as usual."""
+    data, cal = log12
+    log = _edited(_write_log(tmp_path / "log.csv", data), _set_cell(4, 9, b'"101.3'))
+    reader = logs.read_csv(log, rdsr.Model.paper(), bad_cells="nan")
+    assert len(reader.read_all()) == 12
+    assert any("10 cells, expected 28" in r for r in reader.bad_cells[4])
+    out = tmp_path / "est.csv"
+    summary = estimate_log(rdsr.Model.paper(), log, out, calibration=cal)
+    pd = pytest.importorskip("pandas")
+    rows = pd.read_csv(out)
+    assert summary.rows == len(rows) == 12
+    assert "corrupt row: line 6: 10 cells, expected 28" in rows["detail"][4]
+    assert "without sensors S3,S4," in rows["detail"][4]  # S3 garbled, S4..S18 cut off
+    assert (rows.drop(index=4)["status"] == "ok").all()
+    est = rows[["fx_tip", "fy_tip", "fz_tip"]].to_numpy()
+    assert (
+        np.max(np.abs(np.delete(est, 4, axis=0) - np.delete(data.forces[:, 0], 4, axis=0))) < 1e-5
+    )
+
+
 def test_a_bad_time_row_has_no_place_in_an_mcap_output(tmp_path: Path, log12) -> None:  # type: ignore[no-untyped-def]
     pytest.importorskip("mcap")
     data, cal = log12

@@ -202,15 +202,18 @@ class _CsvSource(_Source):
         self._f.close()
 
     def blocks(self) -> Iterator[_Block]:
-        reader = csv.reader(self._f)
-        base = self._header_no
+        # One physical line is one row: a stray quote cannot swallow the lines after it
+        # (the numeric cells of a log never hold a line break).
+        line = self._header_no
         rows: list[list[str]] = []
         lines: list[int] = []
         bad: list[int] = []  # indices in ``rows`` of rows without a usable time
-        for cells in reader:
-            line = base + reader.line_num
-            if not cells:
+        for text in self._f:
+            line += 1
+            body = text.rstrip("\r\n")
+            if not body.strip():
                 continue  # a blank line holds no data
+            cells = next(csv.reader([body])) if '"' in body else body.split(",")
             why = _row_problem(cells, self._ncols, self._t_col)
             if why is not None:
                 if not self._lenient:

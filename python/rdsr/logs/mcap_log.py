@@ -347,7 +347,7 @@ def _decode_json_row(
     """(t or None, values in ``fields`` order; null -> NaN) of one JSON message."""
     try:
         obj = json.loads(msg.data, parse_int=float, parse_constant=_no_constant)
-    except (UnicodeDecodeError, ValueError) as e:
+    except (UnicodeDecodeError, ValueError, RecursionError) as e:
         raise LogError(f"{_msg_where(path, msg)}: not JSON: {e}") from None
     if not isinstance(obj, dict):
         raise LogError(f"{_msg_where(path, msg)}: expected a JSON object, got {type(obj).__name__}")

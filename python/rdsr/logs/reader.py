@@ -58,8 +58,9 @@ class LogReader:
 
     @property
     def bad_cells(self) -> dict[int, list[str]]:
-        """Cells a lenient reader (``bad_cells="nan"``) read as NaN, by row index from 0:
-        each a text naming the column, the cell and the line. Empty for strict readers."""
+        """Why a lenient reader (``bad_cells="nan"``) flagged a row (:class:`RowStatus`
+        ``BAD_CELL``, ``BAD_TIME``), by row index from 0: texts naming the line, the
+        column and the cell, or the timestamp. Empty for strict readers."""
         return getattr(self._source, "bad_cells", {})
 
     def __init__(self, source: _Source, chunk_rows: int) -> None:
