@@ -77,6 +77,15 @@ def test_estimate_refuses_an_output_that_is_the_input(tmp_path: Path, log12) -> 
     with pytest.raises(OutputError, match="is the input log"):
         estimate_log(rdsr.Model.paper(), log, link, calibration=cal)
     assert log.read_bytes() == before
+    # An output whose partial file (kept on Ctrl-C) would be the input.
+    partial = tmp_path / "est.partial.csv"
+    _write_log(partial, data)
+    before = partial.read_bytes()
+    with pytest.raises(OutputError, match=r"est\.partial\.csv is the input log"):
+        estimate_log(rdsr.Model.paper(), partial, tmp_path / "est.csv", calibration=cal)
+    proc = run(*_estimate_args(partial, tmp_path / "est.csv"))
+    assert proc.returncode == 2 and "rdsr: error: --out " in proc.stderr, proc.stderr
+    assert partial.read_bytes() == before and not (tmp_path / "est.csv").exists()
     assert _no_temp_files(tmp_path)
 
 

@@ -330,7 +330,8 @@ def estimate_log(
     Args:
         model: the robot.
         log: input log, ``.csv`` or ``.mcap`` (:func:`rdsr.logs.read_log`).
-        out: output file, ``.csv`` or ``.mcap`` (then the input rows are copied too).
+        out: output file, ``.csv`` or ``.mcap`` (then the input rows are copied too);
+            replaced when the run completes (the command line asks for ``--force``).
         calibration: resistance-to-length calibration; needed for resistance logs.
         force_points: arc lengths in m or ``"tip"``.
         sensor_sigma, actuator_sigma, force_prior_sigma, force_model: as for
@@ -343,14 +344,15 @@ def estimate_log(
         The :class:`BatchSummary`.
 
     Raises:
-        OutputError: ``out`` is the log itself (also through a link).
+        OutputError: ``out`` (or its partial path) is the log itself (also through a link).
         EstimateInterrupted: on Ctrl-C, after keeping the rows estimated so far.
     """
-    if same_file(out, log):
-        raise OutputError(
-            f"out {os.fspath(out)}: is the input log {os.fspath(log)}; writing it would "
-            "destroy the input"
-        )
+    for target in (out, partial_path(out)):
+        if same_file(target, log):
+            raise OutputError(
+                f"out {os.fspath(out)}: {os.fspath(target)} is the input log {os.fspath(log)}; "
+                "writing it would destroy the input"
+            )
     t0 = time.perf_counter()
     labels = [point_label(p, model) for p in force_points]
     fields = output_fields(labels)

@@ -194,6 +194,7 @@ _API_NAMES: tuple[tuple[str, str], ...] = (
     (r"\brod_lengths\b", "--rod-lengths"),
     (r"^lengths:", "--rod-lengths:"),  # Model.actuation_from_rod_lengths(lengths)
     (r"^at:", "--at:"),
+    (r"^out ", "--out "),  # estimate_log(out=...)
     (r"\bactuation\b(?=:)", "--actuation"),
 )
 
