@@ -558,6 +558,7 @@ def test_bad_estimate_options_exit_2_naming_the_option(
         ["simulate", "--rod-lengths", "0.16,0.16,nan,0.32,0.32,0.32"],
         ["plot", "--config", "S1", "--output", "x.png", "--scale", "-2"],
         ["sensitivity", "--config", "S1", "--tip-force", "0,inf,0"],
+        ["sensitivity", "--config", "S1", "--at", "tip,nan"],
         ["estimate", "--log", "missing.csv", "--out", "e.csv"],
         ["calibrate", "--data", "cal.csv", "--out", "t.json"],
     ],

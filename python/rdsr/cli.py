@@ -474,11 +474,14 @@ def _points(text: str) -> list[ArcLength]:
             out.append("tip")
             continue
         try:
-            out.append(float(v))
+            x = float(v)
         except ValueError:
+            x = math.nan
+        if not math.isfinite(x):
             raise argparse.ArgumentTypeError(
                 f"expected comma-separated arc lengths in m or 'tip', got {text!r}"
-            ) from None
+            )
+        out.append(x)
     return out
 
 
