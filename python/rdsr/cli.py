@@ -1,19 +1,20 @@
 """The ``rdsr`` command.
 
-    rdsr demo [--out DIR]
+    rdsr demo [--out DIR] [--force] [--quiet]
     rdsr configurations
     rdsr estimate --robot FILE --log IN.csv|IN.mcap --out OUT.csv|OUT.mcap [--calibration FILE]
                   [--force-points tip,0.16] [--sensor-sigma M] [--actuator-sigma M]
-                  [--prior-sigma N] [--force-model free|orthogonal] [--chunk-rows N] [--quiet]
+                  [--prior-sigma N] [--force-model free|orthogonal] [--chunk-rows N]
+                  [--force] [--quiet]
     rdsr calibrate --data CAL.csv --out TABLE.toml [--robot FILE] [--kind strain|length]
-                   [--r0 OHM]
+                   [--r0 OHM] [--force]
     rdsr simulate --robot FILE --rod-lengths a,b,c,... [--tip-force fx,fy,fz] [--json]
-    rdsr noise-study [--trials N] [--seed S] [--json]
+    rdsr noise-study [--trials N] [--seed S] [--json] [--quiet]
     rdsr sensitivity (--config NAME | --rod-lengths a,b,...) [--at X,...] [--variant V]
                      [--frame F] [--tip-force fx,fy,fz] [--robot FILE] [--json]
     rdsr plot (--config NAME | --rod-lengths a,b,...) --output FILE.png [--at X,...]
-              [--variant V] [--scale K] [--tip-force fx,fy,fz] [--robot FILE]
-    rdsr reproduce [--output-dir DIR] [--no-figures]
+              [--variant V] [--scale K] [--tip-force fx,fy,fz] [--robot FILE] [--force]
+    rdsr reproduce [--output-dir DIR] [--no-figures] [--force] [--quiet]
     rdsr --version
 
 Commands that write files refuse an output that is one of their inputs (also through
