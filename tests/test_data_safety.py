@@ -30,6 +30,8 @@ from test_cli import rdsr_command, run
 
 R0 = "100"  # ohm: the synthetic logs' rest resistance
 
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals and pipes")
+
 
 @pytest.fixture(scope="module")
 def log12() -> tuple[LogData, rdsr.calibration.Calibration]:
@@ -701,5 +703,16 @@ def test_logs_with_the_old_declaration_line_are_still_read(tmp_path: Path, log12
     )
 
 
-if sys.platform == "win32":  # pragma: no cover
-    pytestmark = pytest.mark.skip("POSIX signals and pipes")
+def test_progress_total_is_the_row_count(tmp_path: Path, log12) -> None:  # type: ignore[no-untyped-def]
+    from rdsr.batch import log_rows
+
+    data, _ = log12
+    log = _write_log(tmp_path / "log.csv", data)
+    assert log_rows(log) == 12
+    old = tmp_path / "old.csv"
+    old.write_text(data.schema.declaration() + "\n# units: ...\n" + log.read_text())
+    assert log_rows(old) == 12
+    pytest.importorskip("mcap")
+    logs.write_mcap(tmp_path / "log.mcap", data)
+    assert log_rows(tmp_path / "log.mcap") == 12
+    assert log_rows(tmp_path / "missing.csv") is None
