@@ -3,8 +3,9 @@
 # cargo present): a virtualenv in .venv with numpy, pytest, ruff, matplotlib,
 # maturin, mcap/mcap-ros2-support and PyYAML (MCAP logs, ROS 2 bags), the test-only
 # jsonschema, foxglove-schemas-protobuf, rosbags, selenium, dask and distributed
-# (the executor tests), and the rdsr package with its Rust extension (rdsr._core)
-# built in release mode, installed in editable mode.
+# (the executor tests), tqdm (progress bars), pandas (the tests read CSV
+# outputs), and the rdsr package with its Rust extension (rdsr._core) built in
+# release mode, installed in editable mode.
 # The browser test of `rdsr view` (tests/test_view.py) needs Debian's chromium and
 # chromium-driver: when either is missing and apt-get is there (as root), they are
 # installed with apt-get (quiet; once, skipped when present; set RDSR_NO_APT=1 to
@@ -23,7 +24,7 @@ cd "$ROOT"
 VENV="$ROOT/.venv"
 PACKAGES=("numpy" "pytest" "ruff" "matplotlib" "maturin>=1.16,<2" "mcap>=1.1" "mcap-ros2-support>=0.5"
     "pyyaml>=5.1" "jsonschema>=4.18" "foxglove-schemas-protobuf==0.4.0" "rosbags>=0.10" "selenium>=4.10"
-    "dask" "distributed")
+    "dask" "distributed" "tqdm>=4.60" "pandas")
 
 if [[ ! -x "$VENV/bin/python" ]]; then
     PY="${RDSR_PYTHON:-}"

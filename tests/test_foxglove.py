@@ -90,7 +90,7 @@ def estimated(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, rdsr.Mode
     cells = lines[header + 4].split(",")
     cells[1] = ""
     lines[header + 4] = ",".join(cells)
-    lines.insert(1, f"# start: {START}\n")
+    lines.insert(0, f"# start: {START}\n")  # a comment before the header
     log.write_text("".join(lines))
     out = folder / "est.mcap"
     summary = estimate_log(model, log, out, calibration=cal, force_points=("tip", 0.16))

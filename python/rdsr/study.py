@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
-from typing import Any, Union
+from typing import Any, Callable, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -138,6 +138,7 @@ def noise_study(
     ds: Sequence[float] = NOISE_STUDY_DS,
     trials: int = 200,
     seed: int = 0,
+    progress: Callable[[int], None] | None = None,
     *,
     executor: Executor | None = None,
     chunk_trials: int = 50,
@@ -179,6 +180,9 @@ def noise_study(
         estimator's linearised posterior std at the noise-free measurements
         for this ``sensor_sigma``, N). Statistics with too few successful
         trials are NaN.
+
+    ``progress``, if given, is called as ``progress(k)`` as each chunk of ``k`` trials
+    is done (for a bar).
     """
     if isinstance(trials, bool) or not isinstance(trials, (int, np.integer)) or trials < 1:
         raise ValueError(f"trials: expected an integer >= 1, got {trials!r}")
@@ -205,7 +209,11 @@ def noise_study(
         chunks = [noisy[i : i + chunk_trials] for i in range(0, len(noisy), chunk_trials)]
         tasks = [(estimator, ya, c) for c in chunks]
         parts = map(_noise_chunk, tasks) if executor is None else executor.map(_noise_chunk, tasks)
-        forces = [f for part in parts for f in part]
+        forces: list[NDArray[np.float64] | None] = []
+        for part in parts:
+            forces.extend(part)
+            if progress is not None:
+                progress(len(part))
         errors = [r_true.T @ f - fl for f in forces if f is not None]
         failures = sum(f is None for f in forces)
         err = np.array(errors).reshape(-1, 3)
@@ -239,25 +247,32 @@ def paper_noise_study(
     trials: int = 200,
     seed: int = 0,
     model: Model | None = None,
+    progress: Callable[[int], None] | None = None,
     *,
     executor: Executor | None = None,
 ) -> list[Row]:
     """:func:`noise_study` for the paper's four cases: 2 N along x_l and along
     z_l at the tip of S4 and of S5, ds = 0.2, 0.6, 1.0 mm (bundled paper robot
     unless ``model`` is given). Each row also has ``configuration`` and
-    ``axis`` (``"x_l"`` or ``"z_l"``, the loaded axis). ``executor`` as in
-    :func:`noise_study` (the result does not depend on it)."""
+    ``axis`` (``"x_l"`` or ``"z_l"``, the loaded axis). ``progress(k)`` is called
+    as each chunk of ``k`` of the ``paper_noise_study_trials(trials)`` trials is
+    done. ``executor`` as in :func:`noise_study` (the result does not depend on it)."""
     model = Model.paper() if model is None else model
     out: list[Row] = []
     for config, axis in NOISE_STUDY_REPORTED:
         force = np.zeros(3)
         force[0 if axis == "x_l" else 2] = NOISE_STUDY_FORCE
         rows = noise_study(
-            model, CONFIGURATIONS[config], force, "tip", NOISE_STUDY_DS, trials, seed,
+            model, CONFIGURATIONS[config], force, "tip", NOISE_STUDY_DS, trials, seed, progress,
             executor=executor,
         )
         out.extend({"configuration": config, "axis": axis, **row} for row in rows)
     return out
+
+
+def paper_noise_study_trials(trials: int) -> int:
+    """How many estimates :func:`paper_noise_study` makes for ``trials`` per row."""
+    return len(NOISE_STUDY_REPORTED) * len(NOISE_STUDY_DS) * int(trials)
 
 
 def format_paper_noise_study(rows: Sequence[dict[str, Any]]) -> str:

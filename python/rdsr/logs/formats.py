@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from datetime import datetime
 from typing import Any
 
-from rdsr.logs.csv_log import read_csv
+from rdsr.logs.csv_log import metadata_path, read_csv
 from rdsr.logs.data import LogData
 from rdsr.logs.mcap_log import read_mcap
 from rdsr.logs.reader import LogReader
@@ -60,7 +61,8 @@ def parse_start_time(text: str, where: str = "start time") -> float:
 
 
 def recorded_start(path: PathLike) -> float | None:
-    """The ``# start: <time>`` comment of a CSV log (before its header), s since the epoch.
+    """The ``# start: <time>`` comment of a CSV log (before its header), else the
+    ``"start"`` entry of its metadata file's ``"rdsr"`` object, s since the epoch.
 
     A CSV log with relative times (``t`` from 0) records the wall-clock time of
     ``t = 0`` this way; ``None`` for other files or without the comment.
@@ -74,8 +76,17 @@ def recorded_start(path: PathLike) -> float | None:
             if not body:
                 continue
             if not body.startswith("#"):
-                return None
+                break
             key, sep, value = body[1:].partition(":")
             if sep and key.strip().lower() == "start":
                 return parse_start_time(value, f"{path}: line {n}: '# start:'")
+    # Else the log's metadata file (rdsr.logs.csv_log): its "rdsr" entry "start".
+    meta = metadata_path(path)
+    if meta.is_file():
+        try:
+            start = json.loads(meta.read_bytes()).get("rdsr", {}).get("start")
+        except (OSError, ValueError, AttributeError):
+            return None  # the reader reports a broken metadata file by name
+        if start is not None:
+            return parse_start_time(str(start), f"{meta}: rdsr.start")
     return None
