@@ -18,6 +18,11 @@
 Exit status: 0 on success, 1 when a solve did not converge or gave a non-finite
 result (NaN/infinity is never printed, as JSON or text), 2 on bad input
 (arguments or robot file).
+
+Figures need matplotlib (``pip install 'rdsr[plot]'``). Without it ``rdsr demo``
+and ``rdsr reproduce`` do everything else, print one line on stderr saying how to
+get the plots and exit as they would otherwise (0 on success); ``rdsr plot``, whose
+only output is the figure, solves the configuration, prints that line and exits 1.
 """
 
 from __future__ import annotations
@@ -393,11 +398,16 @@ def _sensitivity(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from rdsr import plots
+    from rdsr.plot_support import PlotsUnavailable, load_plots
 
     model, sol, label = _configured_solution(args)
     if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
         raise ValueError(f"--scale: expected a number > 0 (N), got {args.scale}")
+    try:
+        plots = load_plots()
+    except PlotsUnavailable as e:
+        print(f"rdsr plot: {args.output} not written: {e}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     path = plots.plot_shape(
         model, sol, args.output, args.at, args.variant, scale=args.scale, title=label
     )
@@ -406,12 +416,16 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
+    from rdsr.plot_support import plots_missing
     from rdsr.reproduce import write_report
 
     t0 = time.perf_counter()
-    path = write_report(args.output_dir, write_figures=not args.no_figures)
+    missing = None if args.no_figures else plots_missing()
+    path = write_report(args.output_dir, write_figures=not args.no_figures and missing is None)
     print(path.read_text(encoding="utf-8"))
     print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
+    if missing:
+        print(f"rdsr reproduce: no figures written: {missing}", file=sys.stderr)
     return EXIT_OK
 
 

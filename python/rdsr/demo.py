@@ -9,13 +9,15 @@ into sensor resistances (R0 = 100 ohm assumed: the paper does not publish R0)
 with uniform sensor noise of +-0.2 mm; everything is written as an MCAP log,
 read back, and estimated row by row (``rdsr.batch.estimate_log``). It prints the
 force RMSE against the truth, the sensitivity along the weight's direction and
-dS of the weight per point, and writes plots.
+dS of the weight per point, and writes plots (with matplotlib, the ``plot``
+extra; without it the rest runs and ``plots_skipped`` says how to get them).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -26,6 +28,7 @@ from rdsr.batch import estimate_log
 from rdsr.calibration import Calibration
 from rdsr.logs import LogData, LogSchema, read_mcap_estimates, write_mcap
 from rdsr.model import Model, PointForce
+from rdsr.plot_support import PlotsUnavailable, load_plots
 
 #: Demo settings (docs/method.md section 7, trajectory experiment).
 N_POINTS = 30
@@ -46,7 +49,8 @@ def run(
 
     Returns a dict with ``force_rmse`` (N), ``rows``, ``failures``,
     ``lambda_weight`` (m^2/N^2, per point), ``lambda_tangent`` (m^2/N^2),
-    ``dS`` (m, per point), ``files`` and ``seconds``.
+    ``dS`` (m, per point), ``files``, ``plots_skipped`` (``None``, or the one-line
+    message saying why no plot was written: matplotlib missing) and ``seconds``.
     """
     t0 = time.perf_counter()
     out = Path(out_dir)
@@ -98,8 +102,12 @@ def run(
     summary = estimate_log(model, log, est_path, calibration=cal, sensor_sigma=sigma)
     est = read_mcap_estimates(est_path)
     files = [log, est_path]
+    plots_skipped = None
     if plots:
-        files += _plots(model, solutions, targets, truth, est, lam_w, ds, out)
+        try:
+            files += _plots(model, solutions, targets, truth, est, lam_w, ds, out)
+        except PlotsUnavailable as e:
+            plots_skipped = str(e)
     return {
         "out_of_range": int(np.sum(np.isnan(resistances))),
         "force_rmse": summary.force_rmse,
@@ -111,6 +119,7 @@ def run(
         "targets": targets,
         "estimates": est,
         "files": files,
+        "plots_skipped": plots_skipped,
         "seconds": time.perf_counter() - t0,
     }
 
@@ -135,8 +144,7 @@ def _plots(
     ds: np.ndarray,
     out: Path,
 ) -> list[Path]:
-    from rdsr import plots
-
+    plots = load_plots()
     files = [
         plots.plot_shape(
             model, solutions[0], out / "shape_first_point.png", at=("tip",), title="point 1 of 30"
@@ -164,7 +172,9 @@ def _plots(
 
 
 def main(out_dir: str = "out/demo") -> int:
-    """Runs :func:`run` and prints its report; returns the exit code."""
+    """Runs :func:`run` and prints its report; returns the exit code: 0 when every row
+    was estimated (also when the plots were skipped for want of matplotlib: one line on
+    stderr says so and how to get them), 1 when a row failed."""
     r = run(out_dir)
     print("rdsr demo: the paper's trajectory experiment (simulated), bundled paper robot")
     print(
@@ -194,5 +204,7 @@ def main(out_dir: str = "out/demo") -> int:
             f"       {lw[i]:8.4f}        {ds[i]:6.2f}"
         )
     print(f"  wrote: {', '.join(str(p) for p in r['files'])}")
+    if r["plots_skipped"]:
+        print(f"rdsr demo: no plots written: {r['plots_skipped']}", file=sys.stderr)
     print(f"  finished in {r['seconds']:.1f} s")
     return 0 if r["failures"] == 0 else 1

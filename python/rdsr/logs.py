@@ -30,8 +30,7 @@ The reader's ``actuators=``/``sensors=`` arguments override the declaration. Col
 may come in any order (they are matched by name); floats are written with ``repr``
 (exact round trip); an empty cell (or ``nan``) is a missing reading.
 
-**MCAP** (``write_mcap``, ``read_mcap``; needs the ``mcap`` package, extra
-``rdsr[mcap]``): JSON messages with JSON-schema channels ``/rdsr/actuators``
+**MCAP** (``write_mcap``, ``read_mcap``; the ``mcap`` package, a dependency): JSON messages with JSON-schema channels ``/rdsr/actuators``
 (``{"t": s, "rod1": m, ...}``), ``/rdsr/sensors`` (``{"t": s, "S1": ..., ...}``),
 ``/rdsr/force_truth`` (``{"t": s, "fx_tip": N, ...}``, optional) and
 ``/rdsr/estimate`` (estimation results, :meth:`McapLogWriter.write_estimate`). The
@@ -40,7 +39,7 @@ keeps the exact float. Channel metadata carries ``format = "rdsr-log v1"``,
 ``robot``, ``kind``, ``unit``, ``names`` (and ``points`` for the force truth); all
 channels are registered before the first message. A missing reading is ``null``.
 
-**ROS 2** (``read_ros2_mcap``, needs ``mcap-ros2-support``): ``std_msgs/msg/
+**ROS 2** (``read_ros2_mcap``; ``mcap-ros2-support``, a dependency): ``std_msgs/msg/
 Float64MultiArray`` messages on named topics, one topic for the actuators, one for
 the sensors, optionally one per force point (3 values); time is ``log_time``.
 
@@ -911,7 +910,7 @@ def _mcap() -> Any:
         import mcap.writer
     except ImportError:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "MCAP logs need the 'mcap' package: pip install 'rdsr[mcap]' (or mcap)"
+            "MCAP logs need the 'mcap' package (a dependency of rdsr): pip install 'mcap>=1.1'"
         ) from None
     return mcap
 
@@ -1521,7 +1520,8 @@ class _Ros2Source(_Source):
             from mcap_ros2.decoder import DecoderFactory
         except ImportError:  # pragma: no cover - depends on the environment
             raise ImportError(
-                "ROS 2 logs need 'mcap-ros2-support': pip install 'rdsr[mcap]'"
+                "ROS 2 logs need 'mcap-ros2-support' (a dependency of rdsr): "
+                "pip install 'mcap-ros2-support>=0.5'"
             ) from None
         if sync not in ("exact", "hold"):
             raise ValueError(f"sync: expected 'exact' or 'hold', got {sync!r}")

@@ -2,7 +2,8 @@
 
 Everything is drawn with matplotlib's Agg renderer on :class:`matplotlib.figure.Figure`
 objects (no ``pyplot``, no display, no global state) and saved as PNG with
-:func:`save_png`. Requires matplotlib (the ``plot`` extra).
+:func:`save_png`. Requires matplotlib (the ``plot`` extra, ``pip install 'rdsr[plot]'``);
+without it importing this module raises :class:`rdsr.plot_support.PlotsUnavailable`.
 
 The shape figure (the paper's Figs. 4, 5 and 10) draws the backbone, every
 actuator rod and every sensor piece at its offset ``p(X) + R(X) d(X)`` from the
@@ -29,15 +30,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
-from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3-D projection)
 from numpy.typing import NDArray
 
 from rdsr._core import Sensitivity, StaticSolution
 from rdsr.model import ArcLength, Model, Variant
+from rdsr.plot_support import PlotsUnavailable, plots_unavailable_message
+
+try:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3-D projection)
+except ImportError as _e:  # matplotlib is the optional ``plot`` extra
+    raise PlotsUnavailable(plots_unavailable_message(_e)) from _e
 
 #: Colours of the principal axes nu_1 (least sensitive), nu_2, nu_3 (most sensitive).
 AXIS_COLOURS = ("tab:blue", "tab:green", "tab:red")
