@@ -32,7 +32,7 @@ def main() -> int:
     force = e.forces[0]
     sigma = np.sqrt(np.diag(e.force_covariance))
     error = float(np.max(np.abs(force - TIP_FORCE)))
-    np.set_printoptions(precision=9, suppress=True)
+    np.set_printoptions(precision=9, suppress=True, linewidth=200)
     print(f"estimated tip force [N]: {force}")
     print(f"1-sigma [N]: {sigma}")
     print(f"status: {e.status}, iterations: {e.iterations}")

@@ -23,7 +23,7 @@ def main() -> int:
     model = rdsr.Model.paper()
     actuation = model.actuation_from_rod_lengths(S1_RODS)  # length changes, m
     sol = model.solve(actuation, loads=[rdsr.PointForce("tip", TIP_FORCE)])
-    np.set_printoptions(precision=9, suppress=True)
+    np.set_printoptions(precision=9, suppress=True, linewidth=200)
     print(f"robot: {model.name}, {model.n_dof} DOF, gravity {model.gravity} m/s^2")
     print(f"tip position [m]: {sol.tip_position}")
     print(f"rod forces [N]: {sol.u}")

@@ -22,7 +22,7 @@ def main() -> int:
     model = rdsr.Model.paper()
     sol = model.solve(model.actuation_from_rod_lengths(S1_RODS))
     s = model.sensitivity(sol, at="tip", variant="paper", frame="local")
-    np.set_printoptions(precision=9, suppress=False)
+    np.set_printoptions(precision=9, suppress=False, linewidth=200)
     print(f"eigenvalues [m^2/N^2]: {s.eigenvalues}")
     for i in range(3):
         print(f"nu_{i + 1} (local frame): {s.axes[:, i]}")

@@ -35,7 +35,7 @@ def main() -> int:
         worst = max(worst, float(np.max(np.abs(e.forces[0] - force))))
         all_ok = all_ok and e.status == "ok"
     assert e is not None
-    np.set_printoptions(precision=9, suppress=True)
+    np.set_printoptions(precision=9, suppress=True, linewidth=200)
     print(f"samples: {SAMPLES}, all ok: {all_ok}")
     print(f"last estimated tip force [N]: {e.forces[0]} (status {e.status})")
     print(f"largest error over the stream [N]: {worst:.3e}")

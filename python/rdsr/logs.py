@@ -30,7 +30,8 @@ The reader's ``actuators=``/``sensors=`` arguments override the declaration. Col
 may come in any order (they are matched by name); floats are written with ``repr``
 (exact round trip); an empty cell (or ``nan``) is a missing reading.
 
-**MCAP** (``write_mcap``, ``read_mcap``; the ``mcap`` package, a dependency): JSON messages with JSON-schema channels ``/rdsr/actuators``
+**MCAP** (``write_mcap``, ``read_mcap``; the ``mcap`` package, a dependency of
+rdsr): JSON messages with JSON-schema channels ``/rdsr/actuators``
 (``{"t": s, "rod1": m, ...}``), ``/rdsr/sensors`` (``{"t": s, "S1": ..., ...}``),
 ``/rdsr/force_truth`` (``{"t": s, "fx_tip": N, ...}``, optional) and
 ``/rdsr/estimate`` (estimation results, :meth:`McapLogWriter.write_estimate`). The
