@@ -15,8 +15,9 @@
 #
 # Output: the wheel and auditwheel-show.txt in $RDSR_WHEEL_DIR (default
 # $CARGO_TARGET_DIR/wheels, else target/wheels). Needs python3.11 (or RDSR_PYTHON),
-# cargo, and PyPI for the build tools and the wheel's dependencies. Not part of CI
-# (several minutes: a release build); run it before publishing.
+# cargo, and PyPI for the build tools and the wheel's dependencies. Not part of CI: the
+# release build from scratch took 12.6 min on a loaded 2-core machine (93 s in all when
+# cached); run it before publishing.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -49,14 +50,14 @@ echo "zig $(python -m ziglang version)"
 step "maturin build --release --strip --zig --compatibility manylinux2014"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
-rm -f "$OUT"/rdsr-*.whl
 maturin build --release --strip --zig --compatibility manylinux2014 \
-    --interpreter "$BUILD_VENV/bin/python" --out "$OUT"
+    --interpreter "$BUILD_VENV/bin/python" --out "$WORK/dist"
 shopt -s nullglob
-wheels=("$OUT"/rdsr-*.whl)
-[[ ${#wheels[@]} -eq 1 ]] || fail "expected one wheel in $OUT, found ${#wheels[@]}"
-WHEEL="${wheels[0]}"
-NAME="$(basename "$WHEEL")"
+wheels=("$WORK"/dist/rdsr-*.whl)
+[[ ${#wheels[@]} -eq 1 ]] || fail "expected one wheel, maturin wrote ${#wheels[@]}"
+NAME="$(basename "${wheels[0]}")"
+WHEEL="$OUT/$NAME"
+mv -f "${wheels[0]}" "$WHEEL"
 echo "wheel: $NAME ($(stat -c %s "$WHEEL") bytes, $(du -h "$WHEEL" | cut -f1))"
 [[ "$NAME" == *-cp39-abi3-*manylinux_2_17_x86_64* || "$NAME" == *-cp39-abi3-*manylinux2014_x86_64* ]] ||
     fail "$NAME is not a cp39-abi3 manylinux2014 (manylinux_2_17) wheel"
@@ -72,6 +73,8 @@ for member in rdsr/py.typed rdsr/_core.pyi rdsr/__init__.py; do
     grep -q " $member\$" "$WORK/listing.txt" || fail "$member is missing from the wheel"
 done
 grep -Eq ' rdsr/_core\.abi3\.so$' "$WORK/listing.txt" || fail "rdsr/_core.abi3.so is missing"
+unzip -p "$WHEEL" "rdsr-*.dist-info/METADATA" | grep -qx 'License-Expression: MIT OR Apache-2.0' ||
+    fail "METADATA lacks License-Expression: MIT OR Apache-2.0"
 for lic in LICENSE-MIT LICENSE-APACHE; do
     grep -Eq "\.dist-info/licenses/$lic\$" "$WORK/listing.txt" || fail "$lic is missing"
 done
