@@ -407,7 +407,7 @@ def _plot(args: argparse.Namespace) -> int:
         plots = load_plots()
     except PlotsUnavailable as e:
         print(f"rdsr plot: {args.output} not written: {e}", file=sys.stderr)
-        return EXIT_NOT_CONVERGED
+        return 1  # the one requested output was not written
     path = plots.plot_shape(
         model, sol, args.output, args.at, args.variant, scale=args.scale, title=label
     )

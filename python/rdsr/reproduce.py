@@ -246,7 +246,12 @@ def reproduce_paper(
     returns the Markdown report. With ``write_figures`` the PNG figures go to
     ``output_dir/figures`` (the report links them relative to ``output_dir``).
     The caller writes the report (``scripts/reproduce_paper.py``,
-    ``rdsr reproduce``: to ``output_dir/reproduction.md``)."""
+    ``rdsr reproduce``: to ``output_dir/reproduction.md``).
+
+    Raises:
+        rdsr.plot_support.PlotsUnavailable: ``write_figures`` without matplotlib
+            (the ``plot`` extra); ``rdsr reproduce`` then writes the report without
+            figures (:func:`rdsr.plot_support.plots_missing` tells beforehand)."""
     t0 = time.perf_counter()
     model = Model.paper() if model is None else model
     out = Path(output_dir)
