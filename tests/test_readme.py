@@ -53,7 +53,8 @@ def test_toml_blocks_are_robot_files_that_load() -> None:
 
 
 def test_the_readme_test_command_is_the_one_ci_runs() -> None:
-    assert "scripts/test.sh     # every test" in README
+    # The README names scripts/test.sh as the command that runs every test, and CI runs it.
+    assert re.search(r"^scripts/test\.sh\s+# every test", README, re.MULTILINE)
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     assert re.search(r"^exec bash scripts/test\.sh$", ci, re.MULTILINE), ci
 
