@@ -85,7 +85,9 @@ for robot in python/rdsr/robots/*.toml; do
     unzip -p "$WHEEL" "$member" >"$WORK/robot.toml" || fail "$member is missing"
     cmp -s "$WORK/robot.toml" "$(readlink -f "$robot")" ||
         fail "$member differs from $robot (resolved: $(readlink -f "$robot"))"
-    echo "$member: $(wc -c <"$WORK/robot.toml") bytes, same as $robot ($(grep -m1 '^name' "$WORK/robot.toml"))"
+    link=""
+    [[ -L "$robot" ]] && link=", a symlink to $(readlink "$robot")"
+    echo "$member: $(wc -c <"$WORK/robot.toml") bytes ($(grep -m1 '^name' "$WORK/robot.toml")), same as $robot$link"
 done
 unzip -p "$WHEEL" rdsr/_core.abi3.so >"$WORK/_core.so"
 python - "$WORK/_core.so" <<'EOF'
