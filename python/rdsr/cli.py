@@ -32,6 +32,11 @@ a link) and, unless ``--force``, one that exists; every file is written to a
 temporary file beside it and renamed into place when complete (:mod:`rdsr._atomic`).
 Long work shows a progress bar on a terminal (``--quiet`` turns it off).
 NaN/infinity is never printed, as JSON or text. Exit status: see :data:`EXIT_STATUS`.
+
+Figures need matplotlib (``pip install 'rdsr[plot]'``). Without it ``rdsr demo``
+and ``rdsr reproduce`` do everything else, print one line on stderr saying how to
+get the plots and exit as they would otherwise (0 on success); ``rdsr plot``, whose
+only output is the figure, solves the configuration, prints that line and exits 1.
 """
 
 from __future__ import annotations
@@ -639,10 +644,15 @@ def _sensitivity(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from rdsr import plots
+    from rdsr.plot_support import PlotsUnavailable, load_plots
 
     _check_outputs(args, [("--output", args.output)], [args.robot])
     model, sol, label = _configured_solution(args)
+    try:
+        plots = load_plots()
+    except PlotsUnavailable as e:
+        print(f"rdsr plot: {args.output} not written: {e}", file=sys.stderr)
+        return 1  # the one requested output was not written
     path = plots.plot_shape(
         model, sol, args.output, args.at, args.variant, scale=args.scale, title=label
     )
@@ -652,11 +662,14 @@ def _plot(args: argparse.Namespace) -> int:
 
 def _reproduce(args: argparse.Namespace) -> int:
     from rdsr._progress import bar
+    from rdsr.plot_support import plots_missing
     from rdsr.reproduce import report_files, reproduce_steps, write_report
 
     figures = not args.no_figures
     _check_outputs(args, [("--output-dir", p) for p in report_files(args.output_dir, figures)])
     t0 = time.perf_counter()
+    missing = None if args.no_figures else plots_missing()
+    figures = figures and missing is None
     with bar(reproduce_steps(figures), "rdsr reproduce", "step", enabled=not args.quiet) as b:
 
         def progress(name: str) -> None:
@@ -666,6 +679,8 @@ def _reproduce(args: argparse.Namespace) -> int:
         path = write_report(args.output_dir, write_figures=figures, progress=progress)
     print(path.read_text(encoding="utf-8"))
     print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
+    if missing:
+        print(f"rdsr reproduce: no figures written: {missing}", file=sys.stderr)
     return EXIT_OK
 
 

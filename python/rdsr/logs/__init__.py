@@ -44,8 +44,8 @@ or not UTF-8, a fully quoted row, a comment line after the header, a duplicate o
 unsorted timestamp are flagged (:class:`RowStatus` ``BAD_CELL``, ``BAD_TIME``) with
 their reason in :attr:`LogReader.bad_cells`.
 
-**MCAP** (``write_mcap``, ``read_mcap``; needs the ``mcap`` package, extra
-``rdsr[mcap]``): JSON messages with JSON-schema channels ``/rdsr/actuators``
+**MCAP** (``write_mcap``, ``read_mcap``; the ``mcap`` package, a dependency of
+rdsr): JSON messages with JSON-schema channels ``/rdsr/actuators``
 (``{"t": s, "rod1": m, ...}``), ``/rdsr/sensors`` (``{"t": s, "S1": ..., ...}``),
 ``/rdsr/force_truth`` (``{"t": s, "fx_tip": N, ...}``, optional) and
 ``/rdsr/estimate`` (estimation results, :meth:`McapLogWriter.write_estimate`). The
@@ -54,7 +54,8 @@ keeps the exact float. Channel metadata carries ``format = "rdsr-log v1"``,
 ``robot``, ``kind``, ``unit``, ``names`` (and ``points`` for the force truth); all
 channels are registered before the first message. A missing reading is ``null``.
 
-**ROS 2** (``read_rosbag2``, alias ``read_ros2_mcap``; needs ``mcap-ros2-support``): a
+**ROS 2** (``read_rosbag2``, alias ``read_ros2_mcap``; ``mcap-ros2-support``, a
+dependency): a
 bag (an MCAP file or a rosbag2 folder with ``metadata.yaml``) with named topics of
 ``std_msgs/msg/Float64MultiArray`` (values in robot order) or ``sensor_msgs/msg/
 JointState`` (positions matched by joint name): one topic for the actuators, one for

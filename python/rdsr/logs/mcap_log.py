@@ -40,7 +40,7 @@ def _mcap() -> Any:
         import mcap.writer
     except ImportError:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "MCAP logs need the 'mcap' package: pip install 'rdsr[mcap]' (or mcap)"
+            "MCAP logs need the 'mcap' package (a dependency of rdsr): pip install 'mcap>=1.1'"
         ) from None
     return mcap
 

@@ -62,7 +62,9 @@ def bag_files(path: PathLike) -> tuple[list[str], dict[str, str]]:
     try:
         import yaml
     except ImportError:  # pragma: no cover - depends on the environment
-        raise ImportError("rosbag2 folders need PyYAML: pip install 'rdsr[mcap]'") from None
+        raise ImportError(
+            "rosbag2 folders need PyYAML (a dependency of rdsr): pip install 'pyyaml>=5.1'"
+        ) from None
     try:
         with open(meta, encoding="utf-8") as f:
             doc = yaml.safe_load(f)
@@ -171,7 +173,8 @@ class _Ros2Source(_Source):
             from mcap_ros2.decoder import DecoderFactory
         except ImportError:  # pragma: no cover - depends on the environment
             raise ImportError(
-                "ROS 2 logs need 'mcap-ros2-support': pip install 'rdsr[mcap]'"
+                "ROS 2 logs need 'mcap-ros2-support' (a dependency of rdsr): "
+                "pip install 'mcap-ros2-support>=0.5'"
             ) from None
         if sync not in ("exact", "hold"):
             raise ValueError(f"sync: expected 'exact' or 'hold', got {sync!r}")
