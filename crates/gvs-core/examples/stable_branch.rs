@@ -29,7 +29,7 @@ fn main() {
     } else {
         format!("torsion = {o}, bend_y = {o}, bend_z = {o}, elongation = {o}, shear_y = {o}, shear_z = {o}", o = order)
     };
-    let text = include_str!("../../../python/rdsr/robots/rdsr_2module.toml")
+    let text = include_str!("../robots/rdsr_2module.toml")
         .replace("strain = { bend_y = 3, bend_z = 3, elongation = 0 }", &format!("strain = {{ {strain} }}"))
         .replace("intervals = 8 ", &format!("intervals = {intervals} "));
     let model = Model::from_toml_str(&text).expect("robot file");

@@ -84,6 +84,7 @@ pub struct EstimatorSettings {
     /// Sensors used (default all); a `false` entry leaves that sensor out.
     pub sensor_mask: Option<Vec<bool>>,
     /// Bound `|f| <= max_force` (N) on each force (a second-order cone), or none.
+    /// Bounds need the `constrained` feature (default on).
     pub max_force: Option<f64>,
     /// Box `min <= u_k <= max` (N, tension positive) on every actuator force, or none.
     pub actuator_force_limits: Option<(f64, f64)>,
@@ -355,6 +356,18 @@ impl Estimator {
                     "force_prior_sigma",
                     format!("must be a positive number of N or None, got {s}"),
                 ));
+            }
+        }
+        if !cfg!(feature = "constrained") {
+            for (name, set) in
+                [("max_force", settings.max_force.is_some()), ("actuator_force_limits", settings.actuator_force_limits.is_some())]
+            {
+                if set {
+                    return Err(Error::arg(
+                        name,
+                        "bounds need gvs-core's `constrained` feature (the clarabel conic solver), which this build leaves out",
+                    ));
+                }
             }
         }
         if let Some(fm) = settings.max_force {
@@ -659,6 +672,7 @@ impl Estimator {
     /// The damped Gauss-Newton step under the bounds, as a conic QP solved by
     /// clarabel: `min 1/2 dp^T A dp + grad^T dp` subject to `|f_k + T_k dp| <= F_max`
     /// (second-order cones) and `min <= u + du/dp dp <= max` (linearised box).
+    #[cfg(feature = "constrained")]
     fn constrained_step(&self, a: &DMatrix<f64>, grad: &DVector<f64>, p: &[f64], u: &[f64]) -> Option<DVector<f64>> {
         use clarabel::algebra::CscMatrix;
         use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -707,6 +721,13 @@ impl Estimator {
             SolverStatus::Solved | SolverStatus::AlmostSolved => Some(DVector::from_vec(solver.solution.x.clone())),
             _ => None,
         }
+    }
+
+    /// Without the `constrained` feature no bound can be set ([`Estimator::new`]
+    /// refuses them), so this is never called.
+    #[cfg(not(feature = "constrained"))]
+    fn constrained_step(&self, _: &DMatrix<f64>, _: &DVector<f64>, _: &[f64], _: &[f64]) -> Option<DVector<f64>> {
+        None
     }
 
     fn update_bases(&mut self) {

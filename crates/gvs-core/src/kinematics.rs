@@ -663,6 +663,21 @@ pub fn jacobian_at(model: &Model, buf: &ChainBuffer<f64>, q: &[f64], p: &ChainPo
     let n = model.n_dof;
     let mut j = Matrix6xX::<f64>::zeros(n);
     let mut tmp = Matrix6xX::<f64>::zeros(n);
+    let g = jacobian_at_into(model, buf, q, p, &mut j, &mut tmp);
+    (g, j)
+}
+
+/// [`jacobian_at`] into preallocated storage (no allocation): the Jacobian goes
+/// to `j`, `tmp` is scratch; both must be 6 x n. Returns the frame at the point.
+pub fn jacobian_at_into(
+    model: &Model,
+    buf: &ChainBuffer<f64>,
+    q: &[f64],
+    p: &ChainPoint,
+    j: &mut Matrix6xX<f64>,
+    tmp: &mut Matrix6xX<f64>,
+) -> Se3<f64> {
+    j.fill(0.0);
     for si in 0..p.segment {
         let seg = &model.segments[si];
         step_jacobian(
@@ -673,15 +688,15 @@ pub fn jacobian_at(model: &Model, buf: &ChainBuffer<f64>, q: &[f64], p: &ChainPo
             &buf.omega[si],
             &buf.step[si],
             seg.h,
-            &mut j,
-            &mut tmp,
+            j,
+            tmp,
         );
     }
     let (om, xi) = partial_step(model, p, q);
     let gp = exp(&om);
     let seg = &model.segments[p.segment];
-    step_jacobian(model, seg.link, &p.b, &xi, &om, &gp, p.a, &mut j, &mut tmp);
-    (buf.nodes[p.segment].compose(&gp), j)
+    step_jacobian(model, seg.link, &p.b, &xi, &om, &gp, p.a, j, tmp);
+    buf.nodes[p.segment].compose(&gp)
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -13,6 +13,7 @@ pub mod linalg;
 pub mod model;
 pub mod quadrature;
 pub mod robot_file;
+pub mod robots;
 pub mod scalar;
 pub mod sensitivity;
 pub mod solution;
@@ -21,9 +22,14 @@ pub mod stability;
 pub mod statics;
 pub mod workspace;
 
+/// The linear-algebra crate of the public API (vectors, matrices, rotations), so
+/// that a user's code names the very version gvs-core was built with.
+pub use nalgebra;
+
 pub use error::{ConvergenceFailure, Error, Result};
 pub use limits::Limits;
 pub use model::Model;
+pub use robot_file::RobotSpec;
 pub use solution::{LoadSpec, StaticSolution};
 pub use solver::{solve_statics, SolveOptions, SolveReport, StaticsInput};
 pub use workspace::Workspace;

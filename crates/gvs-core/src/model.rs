@@ -329,7 +329,22 @@ fn derived(key: &str, what: &str, v: f64, lo: f64, inputs: &str) -> Result<f64> 
 }
 
 impl Model {
+    /// The two-module rod-driven arm of the paper (the bundled robot file
+    /// `robots/rdsr_2module.toml`: 18 DOF, 6 rods, 18 sensor pieces, hanging under
+    /// gravity), built from [`crate::robots::rdsr_2module`] without parsing (so
+    /// also without the `robot-file` feature; a test proves it equal to the file).
+    pub fn paper() -> Self {
+        Self::from_spec(&crate::robots::rdsr_2module()).expect("the bundled paper robot is valid")
+    }
+
+    /// Module 1 of the paper's arm alone (the bundled `robots/rdsr_1module.toml`:
+    /// 9 DOF, rods 1-3, sensors S1-S9), built from [`crate::robots::rdsr_1module`].
+    pub fn paper_1module() -> Self {
+        Self::from_spec(&crate::robots::rdsr_1module()).expect("the bundled one-module robot is valid")
+    }
+
     /// Parses and validates a robot file with the default [`Limits`].
+    #[cfg(feature = "robot-file")]
     pub fn from_toml_str(text: &str) -> Result<Self> {
         Self::from_toml_str_with_limits(text, &Limits::default())
     }
@@ -337,6 +352,7 @@ impl Model {
     /// Parses and validates a robot file given as bytes read from `source`
     /// (a file name for messages): text that is not UTF-8 is a
     /// [`Error::RobotFile`] naming `source`, the byte offset and the line.
+    #[cfg(feature = "robot-file")]
     pub fn from_toml_bytes_with_limits(bytes: &[u8], source: &str, limits: &Limits) -> Result<Self> {
         let text = std::str::from_utf8(bytes).map_err(|e| {
             let at = e.valid_up_to();
@@ -352,16 +368,9 @@ impl Model {
 
     /// Parses and validates a robot file, refusing one whose model would
     /// exceed `limits` (see [`crate::limits`]) before allocating it.
+    #[cfg(feature = "robot-file")]
     pub fn from_toml_str_with_limits(text: &str, limits: &Limits) -> Result<Self> {
-        let de = toml::Deserializer::parse(text).map_err(|e| toml_error(text, "", &e))?;
-        let spec: RobotSpec = serde_path_to_error::deserialize(de).map_err(|e| {
-            let mut key = e.path().to_string();
-            let msg = e.inner().message();
-            if let Some(field) = msg.strip_prefix("missing field `").and_then(|r| r.split('`').next()) {
-                key = if key.is_empty() || key == "." { field.to_string() } else { format!("{key}.{field}") };
-            }
-            toml_error(text, &key, e.inner())
-        })?;
+        let spec = RobotSpec::from_toml_str(text)?;
         Self::from_spec_with_limits(&spec, limits).map_err(|e| match e {
             Error::RobotFile { key, message, line: None } => {
                 let line = line_of_key(text, &key);
@@ -1480,6 +1489,7 @@ fn check_total_size(spec: &RobotSpec, n: usize, segments: usize, points: usize, 
 
 /// The line (1-based) where key path `key` (e.g. `links[2].section.outer_radius`)
 /// is written in `text`, found by scanning array-of-table headers and keys.
+#[cfg(feature = "robot-file")]
 fn line_of_key(text: &str, key: &str) -> Option<usize> {
     let mut parts = key.split('.');
     let first = parts.next()?;
@@ -1545,6 +1555,25 @@ pub(crate) fn fmt_len(x: f64) -> f64 {
     (x * 1e9).round() / 1e9
 }
 
+#[cfg(feature = "robot-file")]
+impl RobotSpec {
+    /// Parses a robot file (TOML, unknown keys rejected) without validating it:
+    /// a syntax or type error is an [`Error::RobotFile`] naming the key path and
+    /// the line. [`Model::from_spec`] validates the result.
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        let de = toml::Deserializer::parse(text).map_err(|e| toml_error(text, "", &e))?;
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let mut key = e.path().to_string();
+            let msg = e.inner().message();
+            if let Some(field) = msg.strip_prefix("missing field `").and_then(|r| r.split('`').next()) {
+                key = if key.is_empty() || key == "." { field.to_string() } else { format!("{key}.{field}") };
+            }
+            toml_error(text, &key, e.inner())
+        })
+    }
+}
+
+#[cfg(feature = "robot-file")]
 fn toml_error(text: &str, key: &str, e: &toml::de::Error) -> Error {
     let line = e.span().map(|sp| text[..sp.start.min(text.len())].matches('\n').count() + 1);
     let key = if key.is_empty() || key == "." { "<file>".to_string() } else { key.to_string() };

@@ -60,125 +60,132 @@
 //! mass = 0.3                        # kg
 //! ```
 
+#[cfg(feature = "robot-file")]
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
 /// A whole robot file.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct RobotSpec {
     /// Robot name.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub name: Option<String>,
     /// Free-form description.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub description: Option<String>,
     /// Gravitational acceleration in the global frame, m/s^2 (default zero).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub gravity: Option<[f64; 3]>,
     /// Base pose.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub base: Option<BaseSpec>,
     /// Discretisation settings.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub discretization: Option<DiscretizationSpec>,
     /// Links from base to tip.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub links: Vec<LinkSpec>,
     /// Actuators (rods or tendons).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub actuators: Vec<ActuatorSpec>,
     /// Stretch sensors.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub sensors: Vec<SensorSpec>,
     /// Point masses.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub masses: Vec<MassSpec>,
 }
 
 /// Base pose of the robot in the global frame.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct BaseSpec {
     /// Origin, m.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub position: Option<[f64; 3]>,
     /// Rotation matrix, given by rows.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub rotation: Option<[[f64; 3]; 3]>,
 }
 
 /// Discretisation of the kinematics and of the length integrals.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct DiscretizationSpec {
     /// Magnus intervals per soft link (default 8).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub intervals: Option<usize>,
     /// Gauss points per actuator or sensor piece within a link (default 3).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub length_points: Option<usize>,
 }
 
 /// One link of the chain.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct LinkSpec {
     /// Link name (unique).
     pub name: String,
     /// `"soft"` or `"rigid"`.
-    #[serde(rename = "type")]
+    #[cfg_attr(feature = "robot-file", serde(rename = "type"))]
     pub kind: String,
     /// Arc length, m.
     pub length: f64,
     /// Soft: strain orders per component name.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub strain: Option<BTreeMap<String, usize>>,
     /// Soft: cross-section geometry and material.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub section: Option<SectionSpec>,
     /// Soft: explicit stiffness instead of `section`.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub stiffness: Option<StiffnessSpec>,
     /// Soft with explicit stiffness: mass per unit length, kg/m.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub mass_per_length: Option<f64>,
     /// Soft: Magnus intervals of this link (overrides the default).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub intervals: Option<usize>,
     /// Rigid: mass, kg, lumped at the middle.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub mass: Option<f64>,
 }
 
 /// Hollow (or solid, `inner_radius = 0`) circular section of an isotropic material.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct SectionSpec {
     /// Outer radius, m.
     pub outer_radius: f64,
     /// Inner radius, m (default 0).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub inner_radius: Option<f64>,
     /// Young's modulus, Pa.
     pub youngs_modulus: f64,
     /// Poisson ratio (default 0.5, incompressible silicone).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub poisson_ratio: Option<f64>,
     /// Shear modulus, Pa (default E / (2 (1 + nu))).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub shear_modulus: Option<f64>,
     /// Timoshenko shear coefficient (default: Cowper's value for the annulus).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub shear_coefficient: Option<f64>,
     /// Density, kg/m^3 (default 0).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub density: Option<f64>,
 }
 
 /// Explicit diagonal stiffness `Sigma = diag(GJ, EIy, EIz, EA, GAy, GAz)`.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 #[allow(non_snake_case)]
 pub struct StiffnessSpec {
     /// Torsional stiffness, N m^2.
@@ -196,8 +203,9 @@ pub struct StiffnessSpec {
 }
 
 /// An actuator: a push-pull rod or a tendon.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct ActuatorSpec {
     /// Name (unique among actuators and sensors).
     pub name: String,
@@ -208,24 +216,25 @@ pub struct ActuatorSpec {
     /// Offset angle from local y towards local z, degrees.
     pub angle_deg: f64,
     /// Start arc length along the backbone, m (default 0).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub start: Option<f64>,
     /// End arc length along the backbone, m.
     pub end: f64,
     /// Absolute length reading of the straight arm, m (default `end - start`).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub nominal_length: Option<f64>,
     /// Embedded rod stiffness added to the links it passes.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub rod: Option<RodSpec>,
     /// Helical routing: turns per metre of arc length (default 0 = straight).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub helix_turns_per_m: Option<f64>,
 }
 
 /// Bending stiffness of an embedded rod.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct RodSpec {
     /// Young's modulus, Pa.
     pub youngs_modulus: f64,
@@ -234,8 +243,9 @@ pub struct RodSpec {
 }
 
 /// A stretch sensor piece.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct SensorSpec {
     /// Name (unique).
     pub name: String,
@@ -250,13 +260,14 @@ pub struct SensorSpec {
     /// Offset angle from local y towards local z, degrees.
     pub angle_deg: f64,
     /// Calibration `strain = a x^2 + b x + c`, `x = (R - R0) / R0`.
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub calibration: Option<CalibrationSpec>,
 }
 
 /// Quadratic resistance-to-strain calibration of a sensor.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct CalibrationSpec {
     /// Quadratic coefficient.
     pub a: f64,
@@ -265,13 +276,14 @@ pub struct CalibrationSpec {
     /// Constant.
     pub c: f64,
     /// Rest resistance R0, ohm (optional).
-    #[serde(default)]
+    #[cfg_attr(feature = "robot-file", serde(default))]
     pub r0: Option<f64>,
 }
 
 /// A point mass on the backbone.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
 pub struct MassSpec {
     /// Arc length, m, or the string "tip".
     pub at: ArcLength,
@@ -280,8 +292,9 @@ pub struct MassSpec {
 }
 
 /// An arc length given as metres or as `"tip"`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(untagged))]
 pub enum ArcLength {
     /// Metres from the base.
     Metres(f64),

@@ -36,7 +36,7 @@
 //! use gvs_core::{Model, SolveOptions};
 //! use nalgebra::Vector3;
 //!
-//! let model = Model::from_toml_str(include_str!("../../../python/rdsr/robots/rdsr_2module.toml"))?;
+//! let model = Model::from_toml_str(include_str!("../robots/rdsr_2module.toml"))?;
 //! let act = model.actuation_from_rod_lengths(&[0.146, 0.144, 0.144, 0.269, 0.273, 0.269])?; // S4
 //! let sol = model.solve(&act, &[], None, None, &SolveOptions::default())?;
 //! // The loads the solution was solved with (none here) are passed again.

@@ -37,7 +37,7 @@ use nalgebra::{DMatrix, Vector3};
 const EPS: f64 = 1e-5;
 const TOL: f64 = 1e-6;
 
-const TENDON3: &str = include_str!("../../../python/rdsr/robots/tendon_3.toml");
+const TENDON3: &str = include_str!("../robots/tendon_3.toml");
 
 /// `tendon_3.toml` with an extra force-controlled helical tendon.
 fn tendon3_helical() -> Model {

@@ -29,7 +29,7 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn warm_solves_allocate_nothing() {
-    let model = Model::from_toml_str(include_str!("../../../python/rdsr/robots/rdsr_2module.toml")).unwrap();
+    let model = Model::from_toml_str(include_str!("../robots/rdsr_2module.toml")).unwrap();
     let mut ws = Workspace::new(&model);
     let loads = [PointLoad::at(&model, model.length, Vector3::new(0.0, 1.0, 2.0), Vector3::zeros()).unwrap()];
     let opts = SolveOptions::default();
