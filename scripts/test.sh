@@ -21,6 +21,12 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "cargo test --workspace"
 cargo test --workspace
 
+# gvs-core for an embedded controller: without the optional features (robot
+# files, bounded estimation) the library builds and its unit tests and the
+# allocation test (forward solve, tracker, warm estimate) pass.
+step "cargo test -p gvs-core --no-default-features --lib --test no_alloc"
+cargo test -p gvs-core --no-default-features --lib --test no_alloc
+
 step "ruff check python tests scripts"
 .venv/bin/ruff check python tests scripts
 

@@ -9,7 +9,7 @@ use nalgebra::Vector3;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let model = Model::from_toml_str(include_str!("../robots/rdsr_2module.toml")).unwrap();
+    let model = Model::paper();
     let opts = SolveOptions::default();
     let rods = [0.15, 0.163, 0.163, 0.319, 0.313, 0.319];
     let act = model.actuation_from_rod_lengths(&rods).unwrap();

@@ -10,7 +10,7 @@ use gvs_core::{Model, SolveOptions};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let model = Model::from_toml_str(include_str!("../robots/rdsr_2module.toml")).unwrap();
+    let model = Model::paper();
     let act = model.actuation_from_rod_lengths(&[0.15, 0.16, 0.16, 0.29, 0.32, 0.29]).unwrap();
     let sol = model.solve(&act, &[], None, None, &SolveOptions::default()).unwrap();
     let tip = model.length;

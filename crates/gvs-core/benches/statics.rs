@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 use std::hint::black_box;
 
 fn paper() -> Model {
-    Model::from_toml_str(include_str!("../robots/rdsr_2module.toml")).unwrap()
+    Model::paper()
 }
 
 fn bench(c: &mut Criterion) {

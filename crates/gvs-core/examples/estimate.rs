@@ -11,7 +11,7 @@ use gvs_core::{LoadSpec, Model, SolveOptions};
 use nalgebra::Vector3;
 
 fn main() -> gvs_core::Result<()> {
-    let model = Model::from_toml_str(include_str!("../robots/rdsr_2module.toml"))?;
+    let model = Model::paper();
     let act = model.actuation_from_rod_lengths(&[0.15, 0.163, 0.163, 0.319, 0.313, 0.319])?;
     let f_true = Vector3::new(0.3, -0.9, 1.2);
     let load = [LoadSpec { at: model.length, force: f_true, moment: Vector3::zeros() }];

@@ -9,7 +9,7 @@ use gvs_core::{solve_statics, Model, SolveOptions, StaticsInput, Workspace};
 use nalgebra::Vector3;
 
 fn main() -> gvs_core::Result<()> {
-    let model = Model::from_toml_str(include_str!("../robots/rdsr_2module.toml"))?;
+    let model = Model::paper();
     let mut ws = Workspace::new(&model);
     let mut chain = ChainBuffer::new(&model);
     let tip = model.locate(model.length)?;

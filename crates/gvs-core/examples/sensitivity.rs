@@ -8,7 +8,7 @@ use gvs_core::sensitivity::{Frame, SensitivityAnalysis, SensitivityVariant};
 use gvs_core::{Model, SolveOptions};
 
 fn main() -> gvs_core::Result<()> {
-    let model = Model::from_toml_str(include_str!("../robots/rdsr_2module.toml"))?;
+    let model = Model::paper();
     let tip = model.length;
     for (name, rods) in
         [("S4", [0.146, 0.144, 0.144, 0.269, 0.273, 0.269]), ("S5", [0.145, 0.16, 0.16, 0.33, 0.295, 0.33])]

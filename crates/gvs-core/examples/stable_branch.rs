@@ -8,6 +8,7 @@
 //! `cargo run --release -p gvs-core --example stable_branch -- [cases] [order] [intervals] [all|torsion-only] [ramp steps]`
 
 use gvs_core::kinematics::{forward, frame_at, ChainBuffer, PointLoad};
+use gvs_core::robot_file::DiscretizationSpec;
 use gvs_core::{solve_statics, Error, Model, SolveOptions, StaticsInput, Workspace};
 use nalgebra::Vector3;
 
@@ -24,15 +25,19 @@ fn main() {
     let intervals: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(32);
     let torsion_only = args.get(4).is_some_and(|a| a == "torsion-only");
     let ramp_steps: usize = args.get(5).and_then(|a| a.parse().ok()).unwrap_or(20);
-    let strain = if torsion_only {
-        format!("torsion = {order}, bend_y = 3, bend_z = 3, elongation = 0")
+    let orders: Vec<(&str, usize)> = if torsion_only {
+        vec![("torsion", order), ("bend_y", 3), ("bend_z", 3), ("elongation", 0)]
     } else {
-        format!("torsion = {o}, bend_y = {o}, bend_z = {o}, elongation = {o}, shear_y = {o}, shear_z = {o}", o = order)
+        ["torsion", "bend_y", "bend_z", "elongation", "shear_y", "shear_z"].iter().map(|&c| (c, order)).collect()
     };
-    let text = include_str!("../robots/rdsr_2module.toml")
-        .replace("strain = { bend_y = 3, bend_z = 3, elongation = 0 }", &format!("strain = {{ {strain} }}"))
-        .replace("intervals = 8 ", &format!("intervals = {intervals} "));
-    let model = Model::from_toml_str(&text).expect("robot file");
+    let strain = orders.iter().map(|(c, o)| format!("{c} = {o}")).collect::<Vec<_>>().join(", ");
+    // The paper robot with this basis on both modules and `intervals` Magnus intervals.
+    let mut spec = gvs_core::robots::rdsr_2module();
+    for link in spec.links.iter_mut().filter(|l| l.kind == "soft") {
+        link.strain = Some(orders.iter().map(|&(c, o)| (c.to_string(), o)).collect());
+    }
+    spec.discretization = Some(DiscretizationSpec { intervals: Some(intervals), length_points: Some(3) });
+    let model = Model::from_spec(&spec).expect("robot");
     println!(
         "basis: {strain}; {intervals} intervals per module; {} DOF; {cases} cases; reference ramp of {ramp_steps} steps",
         model.n_dof

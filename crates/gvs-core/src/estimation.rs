@@ -33,13 +33,13 @@
 //! carrying the last iterate.
 
 use crate::error::{Error, Result};
-use crate::kinematics::{forward, frame_at, jacobian_at, ChainBuffer, PointLoad};
-use crate::lengths::length_change;
+use crate::kinematics::{forward, frame_at, jacobian_at_into, ChainBuffer, PointLoad};
+use crate::lengths::{add_gradient, length_change};
+use crate::linalg::{DenseCholesky, DenseLeastSquares, DenseLu, DenseSymmetricEigen};
 use crate::model::{ChainPoint, Control, Model};
 use crate::solver::{evaluate_system, solve_statics, SolveOptions, SolveReport, StaticsInput};
-use crate::statics::sensor_jacobian;
 use crate::workspace::Workspace;
-use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{DMatrix, DVector, DVectorView, Matrix3, Matrix6xX, Vector3};
 use std::time::Instant;
 
 /// How the unknown forces are modelled.
@@ -216,7 +216,12 @@ impl StartPoint {
 }
 
 /// The result of one estimation.
-#[derive(Clone, Debug, PartialEq)]
+///
+/// `clone_from` reuses the storage of the target (no allocation between
+/// estimates of one estimator); [`Estimate::default`] is an empty placeholder
+/// for [`Estimator::estimate_into`] and [`Tracker::update_into`] (status
+/// `NotConverged`, NaN cost: it never passes for a result).
+#[derive(Debug, PartialEq)]
 pub struct Estimate {
     /// How far the estimate can be trusted (see [`EstimateStatus`]).
     pub status: EstimateStatus,
@@ -282,7 +287,106 @@ pub struct Estimate {
     pub jacobian_fresh: bool,
 }
 
+/// Copies `src` into `dst`, reusing `dst`'s storage when the shapes agree.
+fn copy_matrix(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
+    if dst.shape() == src.shape() {
+        dst.copy_from(src);
+    } else {
+        *dst = src.clone();
+    }
+}
+
+impl Clone for Estimate {
+    fn clone(&self) -> Self {
+        let mut e = Self::default();
+        e.clone_from(self);
+        e
+    }
+
+    fn clone_from(&mut self, o: &Self) {
+        self.status = o.status;
+        self.forces.clone_from(&o.forces);
+        self.forces_local.clone_from(&o.forces_local);
+        copy_matrix(&mut self.force_covariance, &o.force_covariance);
+        self.force_std_local.clone_from(&o.force_std_local);
+        self.information_local.clone_from(&o.information_local);
+        self.observability.clone_from(&o.observability);
+        self.q.clone_from(&o.q);
+        self.u.clone_from(&o.u);
+        self.actuator_length_errors.clone_from(&o.actuator_length_errors);
+        self.sensor_residuals.clone_from(&o.sensor_residuals);
+        self.cost = o.cost;
+        self.chi2 = o.chi2;
+        self.degrees_of_freedom = o.degrees_of_freedom;
+        self.p_value = o.p_value;
+        self.normalized_residuals.clone_from(&o.normalized_residuals);
+        self.worst_sensors.clone_from(&o.worst_sensors);
+        self.unobservable_directions.clone_from(&o.unobservable_directions);
+        self.optimality = o.optimality;
+        self.start = o.start;
+        self.elapsed_s = o.elapsed_s;
+        self.converged = o.converged;
+        self.iterations = o.iterations;
+        self.forward_report = o.forward_report;
+        self.parameters.clone_from(&o.parameters);
+        self.jacobian_fresh = o.jacobian_fresh;
+    }
+}
+
+impl Default for Estimate {
+    fn default() -> Self {
+        Self {
+            status: EstimateStatus::NotConverged,
+            forces: Vec::new(),
+            forces_local: Vec::new(),
+            force_covariance: DMatrix::zeros(0, 0),
+            force_std_local: Vec::new(),
+            information_local: Vec::new(),
+            observability: None,
+            q: Vec::new(),
+            u: Vec::new(),
+            actuator_length_errors: Vec::new(),
+            sensor_residuals: Vec::new(),
+            cost: f64::NAN,
+            chi2: f64::NAN,
+            degrees_of_freedom: 0,
+            p_value: f64::NAN,
+            normalized_residuals: Vec::new(),
+            worst_sensors: Vec::new(),
+            unobservable_directions: Vec::new(),
+            optimality: f64::NAN,
+            start: StartPoint::ZeroForce,
+            elapsed_s: 0.0,
+            converged: false,
+            iterations: 0,
+            forward_report: SolveReport {
+                iterations: 0,
+                residual_norm: f64::NAN,
+                continuation_steps: 0,
+                elapsed_s: 0.0,
+                stable: false,
+                min_projected_eigenvalue: f64::NAN,
+                max_projected_eigenvalue: f64::NAN,
+                stability_inherited: false,
+                max_step_turn: f64::NAN,
+                stability_checked: false,
+            },
+            parameters: Vec::new(),
+            jacobian_fresh: false,
+        }
+    }
+}
+
 /// A reusable estimator for one model and one set of settings.
+///
+/// Allocation: all working storage is sized in [`Estimator::new`]; an estimate
+/// into a reused [`Estimate`] ([`Estimator::estimate_into`],
+/// [`Tracker::update_into`]) without bounds (`max_force`,
+/// `actuator_force_limits`: the conic subproblems allocate) allocates nothing
+/// once the target has been filled once (tests/no_alloc.rs). Errors, a run that
+/// stops without a verified minimum and a list of unobservable directions longer
+/// than the last one may allocate; [`Estimator::estimate`] and
+/// [`Tracker::update`] allocate only the estimate they return.
 #[derive(Debug)]
 pub struct Estimator {
     model: Model,
@@ -293,31 +397,155 @@ pub struct Estimator {
     chain: ChainBuffer<f64>,
     /// Orthogonal model: per point the basis (global) of the force plane.
     bases: Vec<[Vector3<f64>; 2]>,
-    /// Reduced Jacobian of the last estimate and the parameters it belongs to:
-    /// a warm start from that estimate reuses it for its first step.
-    last_g: Option<(Vec<f64>, DMatrix<f64>, DMatrix<f64>)>,
+    /// Reduced Jacobian of the last estimate, `du/dp` there and the parameters
+    /// they belong to (valid when `has_last_g`): a warm start from that estimate
+    /// reuses them for its first step.
+    last_g: DMatrix<f64>,
+    last_du: DMatrix<f64>,
+    last_p: Vec<f64>,
+    has_last_g: bool,
     /// `du/dp` (n_actuators x n_params) at the point of the last reduced Jacobian.
     du: DMatrix<f64>,
     /// Start and wall-time bound of the call in progress.
     clock: Option<(Instant, f64)>,
     /// The last estimate this estimator returned whose status feeds a warm start
-    /// (a restart point when a fit is implausible).
-    previous: Option<Estimate>,
+    /// (a restart point when a fit is implausible), valid when `has_previous`.
+    previous: Estimate,
+    has_previous: bool,
     /// Stability of the forward state of the last reduced Jacobian (its exact
     /// tangent): (stable, smallest projected eigenvalue). The inner forward
     /// solves skip their own test; the estimate is tested once, here.
     last_stability: (bool, f64),
+    /// Working storage (taken out for the duration of a call).
+    buffers: Option<Box<Buffers>>,
 }
 
 /// One run of the outer iteration from one start, before its status is set.
+#[derive(Debug)]
 struct Run {
     est: Estimate,
     /// Why it stopped without a verified minimum.
     stop: Option<String>,
+    /// The reduced Jacobian of the final iterate (exact or not, see `est.jacobian_fresh`).
     g: DMatrix<f64>,
+    /// The final parameters.
     p: Vec<f64>,
     /// `du/dp` belonging to `g`.
     du: DMatrix<f64>,
+}
+
+impl Run {
+    fn new(rows: usize, np: usize, na: usize) -> Self {
+        Self {
+            est: Estimate::default(),
+            stop: None,
+            g: DMatrix::zeros(rows, np),
+            p: vec![0.0; np],
+            du: DMatrix::zeros(na, np),
+        }
+    }
+}
+
+/// Dense linear algebra of the outer iteration, preallocated.
+#[derive(Debug)]
+struct Linear {
+    /// `G^T G` and the damped normal matrix (np x np).
+    jtj: DMatrix<f64>,
+    a: DMatrix<f64>,
+    /// `G^T W r` and a step (np).
+    grad: DVector<f64>,
+    dp: Vec<f64>,
+    chol: DenseCholesky,
+    /// Data normal matrix and its force block with length errors eliminated.
+    info: DMatrix<f64>,
+    iff: DMatrix<f64>,
+    /// Actuator length-error block (np - nf) and its coupling to the forces.
+    idd: DMatrix<f64>,
+    idf: DMatrix<f64>,
+    chol_d: DenseCholesky,
+    col: Vec<f64>,
+    eig: DenseSymmetricEigen,
+    /// Unobservable directions found by the last test (`n_dirs` of them, each k vectors).
+    dirs: Vec<Vec<Vector3<f64>>>,
+    n_dirs: usize,
+    lsq: DenseLeastSquares,
+    /// Covariance: LU of the normal matrix, the parameter and force covariances.
+    lu: DenseLu,
+    cov_p: DMatrix<f64>,
+    t: DMatrix<f64>,
+    tc: DMatrix<f64>,
+}
+
+/// Working storage of an [`Estimator`].
+#[derive(Debug)]
+struct Buffers {
+    lin: Linear,
+    /// Weighted residuals at the current and at the trial point.
+    r: Vec<f64>,
+    rt: Vec<f64>,
+    p_trial: Vec<f64>,
+    z_backup: Vec<f64>,
+    loads: Vec<PointLoad>,
+    act: Vec<f64>,
+    forces: Vec<Vector3<f64>>,
+    q: Vec<f64>,
+    rhs: Vec<f64>,
+    dq: DMatrix<f64>,
+    /// Sensor length gradients as columns (n x n_sensors).
+    bs_t: DMatrix<f64>,
+    j: Matrix6xX<f64>,
+    jtmp: Matrix6xX<f64>,
+    /// The best run so far and the run in progress.
+    best: Run,
+    cand: Run,
+}
+
+impl Buffers {
+    fn new(e: &Estimator) -> Self {
+        let (n, m) = (e.model.n_dof, e.ws.z.len());
+        let (na, ns, k) = (e.model.actuators.len(), e.model.sensors.len(), e.points.len());
+        let (np, nf) = (e.n_params(), e.n_force_params());
+        let rows = e.n_rows();
+        let nd = np - nf;
+        Self {
+            lin: Linear {
+                jtj: DMatrix::zeros(np, np),
+                a: DMatrix::zeros(np, np),
+                grad: DVector::zeros(np),
+                dp: vec![0.0; np],
+                chol: DenseCholesky::new(np),
+                info: DMatrix::zeros(np, np),
+                iff: DMatrix::zeros(nf, nf),
+                idd: DMatrix::zeros(nd, nd),
+                idf: DMatrix::zeros(nd, nf),
+                chol_d: DenseCholesky::new(nd),
+                col: vec![0.0; nd.max(np)],
+                eig: DenseSymmetricEigen::new(nf),
+                dirs: vec![Vec::with_capacity(k); nf],
+                n_dirs: 0,
+                lsq: DenseLeastSquares::new(rows, np),
+                lu: DenseLu::new(np),
+                cov_p: DMatrix::zeros(np, np),
+                t: DMatrix::zeros(3 * k, nf),
+                tc: DMatrix::zeros(3 * k, nf),
+            },
+            r: Vec::with_capacity(rows),
+            rt: Vec::with_capacity(rows),
+            p_trial: vec![0.0; np],
+            z_backup: vec![0.0; m],
+            loads: Vec::with_capacity(k),
+            act: Vec::with_capacity(na),
+            forces: Vec::with_capacity(k),
+            q: vec![0.0; n],
+            rhs: vec![0.0; m],
+            dq: DMatrix::zeros(n, np),
+            bs_t: DMatrix::zeros(n, ns),
+            j: Matrix6xX::zeros(n),
+            jtmp: Matrix6xX::zeros(n),
+            best: Run::new(rows, np, na),
+            cand: Run::new(rows, np, na),
+        }
+    }
 }
 
 impl Estimator {
@@ -430,7 +658,7 @@ impl Estimator {
         let ws = Workspace::new(&em);
         let chain = ChainBuffer::new(&em);
         let bases = vec![[Vector3::y(), Vector3::z()]; points.len()];
-        Ok(Self {
+        let mut est = Self {
             model: em,
             settings,
             points,
@@ -438,12 +666,24 @@ impl Estimator {
             ws,
             chain,
             bases,
-            last_g: None,
+            last_g: DMatrix::zeros(0, 0),
+            last_du: DMatrix::zeros(0, 0),
+            last_p: Vec::new(),
+            has_last_g: false,
             du: DMatrix::zeros(0, 0),
             clock: None,
-            previous: None,
+            previous: Estimate::default(),
+            has_previous: false,
             last_stability: (true, f64::NAN),
-        })
+            buffers: None,
+        };
+        let (rows, np, na) = (est.n_rows(), est.n_params(), est.model.actuators.len());
+        est.last_g = DMatrix::zeros(rows, np);
+        est.last_du = DMatrix::zeros(na, np);
+        est.last_p = vec![0.0; np];
+        est.du = DMatrix::zeros(na, np);
+        est.buffers = Some(Box::new(Buffers::new(&est)));
+        Ok(est)
     }
 
     /// The settings in use.
@@ -459,6 +699,13 @@ impl Estimator {
         self.n_force_params() + if self.settings.actuator_sigma.is_some() { self.model.actuators.len() } else { 0 }
     }
 
+    /// Weighted rows: used sensors, actuator length rows, prior rows.
+    fn n_rows(&self) -> usize {
+        self.mask.iter().filter(|&&b| b).count()
+            + if self.settings.actuator_sigma.is_some() { self.model.actuators.len() } else { 0 }
+            + if self.settings.force_prior_sigma.is_some() { 3 * self.points.len() } else { 0 }
+    }
+
     /// Force at point `k` from the parameters (global frame).
     fn force(&self, p: &[f64], k: usize) -> Vector3<f64> {
         match self.settings.force_model {
@@ -467,11 +714,11 @@ impl Estimator {
         }
     }
 
-    /// d(force_k)/d(its parameters), 3 x d.
-    fn force_basis(&self, k: usize) -> Vec<Vector3<f64>> {
+    /// d(force_k)/d(its parameters): the first `d` of the returned columns.
+    fn force_basis(&self, k: usize) -> ([Vector3<f64>; 3], usize) {
         match self.settings.force_model {
-            ForceModel::Free => vec![Vector3::x(), Vector3::y(), Vector3::z()],
-            ForceModel::Orthogonal => self.bases[k].to_vec(),
+            ForceModel::Free => ([Vector3::x(), Vector3::y(), Vector3::z()], 3),
+            ForceModel::Orthogonal => ([self.bases[k][0], self.bases[k][1], Vector3::zeros()], 2),
         }
     }
 
@@ -575,11 +822,12 @@ impl Estimator {
         0.5 * r.iter().map(|v| v * v).sum::<f64>()
     }
 
-    /// Reduced Jacobian G = d(weighted residual)/dp at the current forward state.
-    fn reduced_jacobian(&mut self, loads: &[PointLoad], act: &[f64]) -> Result<DMatrix<f64>> {
+    /// Reduced Jacobian G = d(weighted residual)/dp at the current forward state
+    /// (the inputs in `w.loads`, `w.act`), into `g`; `du/dp` into `self.du`.
+    fn reduced_jacobian(&mut self, w: &mut Buffers, g: &mut DMatrix<f64>) -> Result<()> {
         let model = &self.model;
         let n = model.n_dof;
-        let input = StaticsInput { actuation: act, loads, gravity: model.gravity };
+        let input = StaticsInput { actuation: &w.act, loads: &w.loads, gravity: model.gravity };
         evaluate_system(model, &mut self.ws, &input, true)?;
         let (stable, lo, _) = crate::stability::projected_stiffness(&self.ws.jac, &mut self.ws.stability);
         self.last_stability = (stable, lo);
@@ -587,28 +835,25 @@ impl Estimator {
             return Err(Error::arg("actuator_lengths", "the forward problem is singular at this configuration"));
         }
         self.ws.jacobian_factored = true;
-        let m = self.ws.z.len();
-        let q = self.ws.z[..n].to_vec();
-        forward(model, &mut self.chain, &q);
+        w.q.copy_from_slice(&self.ws.z[..n]);
+        forward(model, &mut self.chain, &w.q);
         let np = self.n_params();
-        let mut dq = DMatrix::zeros(n, np);
-        let mut du = DMatrix::zeros(model.actuators.len(), np);
-        let length_idx = self.ws.length_idx.clone();
-        let mut rhs = vec![0.0; m];
+        self.du.fill(0.0);
         let mut col = 0;
         for k in 0..self.points.len() {
-            let (g, j) = jacobian_at(model, &self.chain, &q, &self.points[k]);
-            for e in self.force_basis(k) {
+            let gk = jacobian_at_into(model, &self.chain, &w.q, &self.points[k], &mut w.j, &mut w.jtmp);
+            let (basis, d) = self.force_basis(k);
+            for e in &basis[..d] {
                 // dres/dF = -J_lin^T R^T e (equilibrium rows only); dz = -Jac^-1 dres.
-                let fb = g.r.transpose() * e;
-                rhs.iter_mut().for_each(|v| *v = 0.0);
+                let fb = gk.r.transpose() * e;
+                w.rhs.iter_mut().for_each(|v| *v = 0.0);
                 for i in 0..n {
-                    rhs[i] = j[(3, i)] * fb[0] + j[(4, i)] * fb[1] + j[(5, i)] * fb[2];
+                    w.rhs[i] = w.j[(3, i)] * fb[0] + w.j[(4, i)] * fb[1] + w.j[(5, i)] * fb[2];
                 }
-                self.ws.lu.solve_in_place(&mut rhs);
-                dq.column_mut(col).copy_from_slice(&rhs[..n]);
-                for (l, &a) in length_idx.iter().enumerate() {
-                    du[(a, col)] = rhs[n + l];
+                self.ws.lu.solve_in_place(&mut w.rhs);
+                w.dq.column_mut(col).copy_from_slice(&w.rhs[..n]);
+                for (l, &a) in self.ws.length_idx.iter().enumerate() {
+                    self.du[(a, col)] = w.rhs[n + l];
                 }
                 col += 1;
             }
@@ -616,35 +861,38 @@ impl Estimator {
         if self.settings.actuator_sigma.is_some() {
             // dres/d(delta_a) = -e_{n + a} on the length rows.
             for a in 0..model.actuators.len() {
-                rhs.iter_mut().for_each(|v| *v = 0.0);
+                w.rhs.iter_mut().for_each(|v| *v = 0.0);
                 let l = self.ws.length_idx.iter().position(|&i| i == a).expect("all actuators length-controlled");
-                rhs[n + l] = 1.0;
-                self.ws.lu.solve_in_place(&mut rhs);
-                dq.column_mut(col).copy_from_slice(&rhs[..n]);
-                for (l, &a) in length_idx.iter().enumerate() {
-                    du[(a, col)] = rhs[n + l];
+                w.rhs[n + l] = 1.0;
+                self.ws.lu.solve_in_place(&mut w.rhs);
+                w.dq.column_mut(col).copy_from_slice(&w.rhs[..n]);
+                for (l, &a) in self.ws.length_idx.iter().enumerate() {
+                    self.du[(a, col)] = w.rhs[n + l];
                 }
                 col += 1;
             }
         }
-        self.du = du;
-        let bs = sensor_jacobian(model, &q);
+        // Sensor length gradients (column i = dy_i/dq) of the used sensors.
         let ss = self.settings.sensor_sigma;
-        let rows_s: Vec<usize> = (0..model.sensors.len()).filter(|&i| self.mask[i]).collect();
-        let n_rows = rows_s.len()
-            + if self.settings.actuator_sigma.is_some() { model.actuators.len() } else { 0 }
-            + if self.settings.force_prior_sigma.is_some() { 3 * self.points.len() } else { 0 };
-        let mut g = DMatrix::zeros(n_rows, np);
-        for (r, &i) in rows_s.iter().enumerate() {
+        g.fill(0.0);
+        let mut row = 0;
+        for (i, sensor) in model.sensors.iter().enumerate() {
+            if !self.mask[i] {
+                continue;
+            }
+            let bcol = &mut w.bs_t.as_mut_slice()[i * n..(i + 1) * n];
+            bcol.iter_mut().for_each(|v| *v = 0.0);
+            add_gradient(model, &sensor.path, &w.q, 1.0, bcol);
             for c in 0..np {
                 let mut acc = 0.0;
                 for j in 0..n {
-                    acc += bs[(i, j)] * dq[(j, c)];
+                    acc += w.bs_t[(j, i)] * w.dq[(j, c)];
                 }
-                g[(r, c)] = acc / ss;
+                g[(row, c)] = acc / ss;
             }
+            row += 1;
         }
-        let mut r0 = rows_s.len();
+        let mut r0 = row;
         if let Some(sa) = self.settings.actuator_sigma {
             let off = self.n_force_params();
             for a in 0..model.actuators.len() {
@@ -655,14 +903,15 @@ impl Estimator {
         if let Some(sf) = self.settings.force_prior_sigma {
             let d = self.settings.force_model.dims();
             for k in 0..self.points.len() {
-                for (c, e) in self.force_basis(k).iter().enumerate() {
+                let (basis, nb) = self.force_basis(k);
+                for (c, e) in basis[..nb].iter().enumerate() {
                     for i in 0..3 {
                         g[(r0 + 3 * k + i, d * k + c)] = e[i] / sf;
                     }
                 }
             }
         }
-        Ok(g)
+        Ok(())
     }
 
     fn constrained(&self) -> bool {
@@ -687,10 +936,10 @@ impl Estimator {
                 rows.push(vec![0.0; np]);
                 b.push(fmax);
                 let f = self.force(p, k);
-                let basis = self.force_basis(k);
+                let (basis, nb) = self.force_basis(k);
                 for i in 0..3 {
                     let mut row = vec![0.0; np];
-                    for (c, e) in basis.iter().enumerate() {
+                    for (c, e) in basis[..nb].iter().enumerate() {
                         row[d * k + c] = -e[i];
                     }
                     rows.push(row);
@@ -734,10 +983,9 @@ impl Estimator {
         if self.settings.force_model != ForceModel::Orthogonal {
             return;
         }
-        let q = self.ws.q().to_vec();
-        forward(&self.model, &mut self.chain, &q);
+        forward(&self.model, &mut self.chain, self.ws.q());
         for (k, pt) in self.points.iter().enumerate() {
-            let g = frame_at(&self.model, &self.chain, &q, pt);
+            let g = frame_at(&self.model, &self.chain, self.ws.q(), pt);
             self.bases[k] = [g.r.column(1).into_owned(), g.r.column(2).into_owned()];
         }
     }
@@ -763,7 +1011,23 @@ impl Estimator {
         sensor_lengths: &[f64],
         start: Option<&Estimate>,
     ) -> Result<Estimate> {
-        self.estimate_inner(actuator_lengths, sensor_lengths, start, false)
+        let mut out = Estimate::default();
+        self.estimate_inner(actuator_lengths, sensor_lengths, start, false, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Estimator::estimate`] into `out`, reusing its storage: without bounds
+    /// this allocates nothing once `out` has held an estimate of this estimator
+    /// (see [`Estimator`]). On an error `out` is unspecified (the error carries
+    /// what there is to report).
+    pub fn estimate_into(
+        &mut self,
+        actuator_lengths: &[f64],
+        sensor_lengths: &[f64],
+        start: Option<&Estimate>,
+        out: &mut Estimate,
+    ) -> Result<()> {
+        self.estimate_inner(actuator_lengths, sensor_lengths, start, false, out)
     }
 
     /// `allow_stale`: a warm start may keep the previous sample's reduced Jacobian
@@ -776,7 +1040,8 @@ impl Estimator {
         sensor_lengths: &[f64],
         start: Option<&Estimate>,
         allow_stale: bool,
-    ) -> Result<Estimate> {
+        out: &mut Estimate,
+    ) -> Result<()> {
         let t0 = Instant::now();
         self.check_measurements(actuator_lengths, sensor_lengths)?;
         if let Some(s) = start {
@@ -784,70 +1049,91 @@ impl Estimator {
                 return Err(Error::arg("start", "estimate from another estimator or model"));
             }
         }
+        // The working storage, taken out for the call (rebuilt if a panic lost it).
+        let mut w = match self.buffers.take() {
+            Some(w) => w,
+            None => Box::new(Buffers::new(self)),
+        };
         self.clock = Some((t0, self.settings.max_time_s));
-        let result = self.estimate_restarts(actuator_lengths, sensor_lengths, start, allow_stale);
+        let result = self.estimate_restarts(&mut w, actuator_lengths, sensor_lengths, start, allow_stale);
         self.clock = None;
-        let Run { mut est, stop, g, p, du } = result?;
-        est.elapsed_s = t0.elapsed().as_secs_f64();
-        self.last_g = Some((p, g, du));
-        match stop {
-            Some(reason) => {
-                est.status = EstimateStatus::NotConverged;
-                Err(Error::EstimateNotConverged { reason, estimate: Box::new(est) })
-            }
-            None => {
-                if est.status.feeds_warm_start() {
-                    self.previous = Some(est.clone());
+        let outcome = result.and_then(|()| {
+            let best = &mut w.best;
+            best.est.elapsed_s = t0.elapsed().as_secs_f64();
+            copy_matrix(&mut self.last_g, &best.g);
+            copy_matrix(&mut self.last_du, &best.du);
+            self.last_p.clone_from(&best.p);
+            self.has_last_g = true;
+            match best.stop.take() {
+                Some(reason) => {
+                    best.est.status = EstimateStatus::NotConverged;
+                    Err(Error::EstimateNotConverged { reason, estimate: Box::new(best.est.clone()) })
                 }
-                Ok(est)
+                None => {
+                    if best.est.status.feeds_warm_start() {
+                        self.previous.clone_from(&best.est);
+                        self.has_previous = true;
+                    }
+                    out.clone_from(&best.est);
+                    Ok(())
+                }
             }
-        }
+        });
+        self.buffers = Some(w);
+        outcome
     }
 
-    /// Runs from the first start; when that ends without a verified minimum or in an
-    /// implausible fit, restarts from the zero-force solution and from the previous
-    /// good estimate (within the time bound) and keeps the best run.
+    /// Runs from the first start into `w.best`; when that ends without a verified
+    /// minimum or in an implausible fit, restarts from the zero-force solution and
+    /// from the previous good estimate (within the time bound) and keeps the best run.
     fn estimate_restarts(
         &mut self,
+        w: &mut Buffers,
         ya: &[f64],
         ys: &[f64],
         start: Option<&Estimate>,
         allow_stale: bool,
-    ) -> Result<Run> {
+    ) -> Result<()> {
         let first = if start.is_some() { StartPoint::Warm } else { StartPoint::ZeroForce };
-        let mut best = self.run(ya, ys, start, first, allow_stale)?;
-        if !self.needs_restart(&best) {
-            return Ok(best);
-        }
-        let mut candidates: Vec<(Option<Estimate>, StartPoint)> = Vec::new();
-        if start.is_some() {
-            candidates.push((None, StartPoint::ZeroForce));
-        }
-        if let Some(prev) = &self.previous {
-            if start.map_or(true, |s| s.parameters != prev.parameters) {
-                candidates.push((Some(prev.clone()), StartPoint::Previous));
+        let mut best = std::mem::replace(&mut w.best, Run::new(0, 0, 0));
+        let result = self.run(w, &mut best, ya, ys, start, first, allow_stale);
+        let result = result.and_then(|()| {
+            if !self.needs_restart(&best) {
+                return Ok(());
             }
-        }
-        for (s, kind) in candidates {
-            if self.remaining_s() <= 0.0 {
-                break;
-            }
-            // A restart that fails (its forward solve, the time bound) leaves the best run.
-            if let Ok(r) = self.run(ya, ys, s.as_ref(), kind, false) {
-                let better = match (r.stop.is_none(), best.stop.is_none()) {
-                    (true, false) => true,
-                    (false, true) => false,
-                    _ => r.est.cost < best.est.cost,
-                };
-                if better {
-                    best = r;
+            let zero_force = start.is_some();
+            let from_previous = self.has_previous && start.map_or(true, |s| s.parameters != self.previous.parameters);
+            let mut cand = std::mem::replace(&mut w.cand, Run::new(0, 0, 0));
+            let prev = std::mem::take(&mut self.previous);
+            for (use_prev, kind) in [(false, StartPoint::ZeroForce), (true, StartPoint::Previous)] {
+                if (use_prev && !from_previous) || (!use_prev && !zero_force) {
+                    continue;
+                }
+                if self.remaining_s() <= 0.0 {
+                    break;
+                }
+                // A restart that fails (its forward solve, the time bound) leaves the best run.
+                let s = if use_prev { Some(&prev) } else { None };
+                if self.run(w, &mut cand, ya, ys, s, kind, false).is_ok() {
+                    let better = match (cand.stop.is_none(), best.stop.is_none()) {
+                        (true, false) => true,
+                        (false, true) => false,
+                        _ => cand.est.cost < best.est.cost,
+                    };
+                    if better {
+                        std::mem::swap(&mut best, &mut cand);
+                    }
+                }
+                if !self.needs_restart(&best) {
+                    break;
                 }
             }
-            if !self.needs_restart(&best) {
-                break;
-            }
-        }
-        Ok(best)
+            self.previous = prev;
+            w.cand = cand;
+            Ok(())
+        });
+        w.best = best;
+        result
     }
 
     /// A run ended without a verified minimum (not for lack of time), or its fit is
@@ -858,19 +1144,27 @@ impl Estimator {
             && (r.stop.is_some() || r.est.status == EstimateStatus::Misfit)
     }
 
-    /// One run of the outer iteration from one start.
+    /// Whether the linearised best fit from the current point leaves `chi2` above
+    /// [`EstimatorSettings::gross_misfit_chi2`].
+    fn gross_misfit(&self, lsq: &mut DenseLeastSquares, g: &DMatrix<f64>, r: &[f64]) -> bool {
+        lsq.min_residual_squared(g, r, 1e-12) > self.settings.gross_misfit_chi2
+    }
+
+    /// One run of the outer iteration from one start, into `run`.
+    #[allow(clippy::too_many_arguments)]
     fn run(
         &mut self,
+        w: &mut Buffers,
+        run: &mut Run,
         actuator_lengths: &[f64],
         sensor_lengths: &[f64],
         start: Option<&Estimate>,
         kind: StartPoint,
         allow_stale: bool,
-    ) -> Result<Run> {
+    ) -> Result<()> {
         let np = self.n_params();
-        let mut p = vec![0.0; np];
-        let mut loads = Vec::with_capacity(self.points.len());
-        let mut act = Vec::with_capacity(self.model.actuators.len());
+        let p = &mut run.p;
+        p.iter_mut().for_each(|v| *v = 0.0);
         let warm = match start {
             Some(s) => {
                 p.copy_from_slice(&s.parameters);
@@ -879,7 +1173,7 @@ impl Estimator {
             }
             None => false,
         };
-        let mut report = self.forward_solve(&p, actuator_lengths, warm, false, &mut loads, &mut act)?;
+        let mut report = self.forward_solve(p, actuator_lengths, warm, false, &mut w.loads, &mut w.act)?;
         self.update_bases();
         if self.settings.force_model == ForceModel::Orthogonal && warm {
             if let Some(s) = start {
@@ -887,50 +1181,37 @@ impl Estimator {
                     p[2 * k] = s.forces[k].dot(&self.bases[k][0]);
                     p[2 * k + 1] = s.forces[k].dot(&self.bases[k][1]);
                 }
-                report = self.forward_solve(&p, actuator_lengths, true, false, &mut loads, &mut act)?;
+                report = self.forward_solve(p, actuator_lengths, true, false, &mut w.loads, &mut w.act)?;
             }
         }
-        let mut r = Vec::new();
-        let mut cost = self.residuals(&p, sensor_lengths, &mut r);
+        let mut cost = self.residuals(p, sensor_lengths, &mut w.r);
         let mut mu = 1e-9;
         let mut iterations = 0;
-        let reuse = match (&self.last_g, start) {
-            (Some((pl, g, du)), Some(s)) if warm && *pl == s.parameters && g.ncols() == np => {
-                Some((g.clone(), du.clone()))
-            }
-            _ => None,
-        };
+        let reuse = matches!(start, Some(s) if warm && self.has_last_g && self.last_p == s.parameters);
         // `fresh`: a reduced Jacobian of this sample was computed; `exact`: `g` is the
         // reduced Jacobian at the current `p` (not a previous sample's, not an earlier point's).
-        let mut fresh = reuse.is_none();
+        let mut fresh = !reuse;
         let mut exact = fresh;
-        let mut g = match reuse {
-            Some((g, du)) => {
-                self.du = du;
-                g
-            }
-            None => self.reduced_jacobian(&loads, &act)?,
-        };
+        if reuse {
+            run.g.copy_from(&self.last_g);
+            self.du.copy_from(&self.last_du);
+        } else {
+            self.reduced_jacobian(w, &mut run.g)?;
+        }
         // Observability before iterating: without a prior an unobserved direction is an error.
-        if self.settings.force_prior_sigma.is_none() {
-            let dirs = self.unobservable_directions(&g);
-            if !dirs.is_empty() {
-                return Err(self.unobservable_error(&dirs));
-            }
+        if self.settings.force_prior_sigma.is_none() && self.unobservable_directions(&mut w.lin, &run.g) > 0 {
+            return Err(self.unobservable_error(&w.lin));
         }
         let mut stop: Option<String> = None;
         let mut converged = false;
         let mut optimality = f64::NAN;
         let mut stale_ok = allow_stale;
-        let mut z_backup = vec![0.0; self.ws.z.len()];
         let time_limit = |s: &Self| format!("time limit max_time_s = {} s reached", s.settings.max_time_s);
         // A cost that is not finite (a reading like 1e300 m) cannot be minimised, a
         // gross misfit is not worth chasing: no iteration, status misfit, not converged.
         // Checked again at every exact Jacobian: a linearisation far from the data may
         // promise a good fit the next iterate does not deliver.
-        let gross_misfit =
-            |s: &Self, g: &DMatrix<f64>, r: &[f64]| linearised_min_chi2(g, r) > s.settings.gross_misfit_chi2;
-        let mut gross = cost.is_finite() && gross_misfit(self, &g, &r);
+        let mut gross = cost.is_finite() && self.gross_misfit(&mut w.lin.lsq, &run.g, &w.r);
         while cost.is_finite() && !gross {
             if self.remaining_s() <= 0.0 {
                 stop = Some(time_limit(self));
@@ -946,10 +1227,10 @@ impl Estimator {
             iterations += 1;
             let exact_at_start = exact;
             let cost_before = cost;
-            let gt = g.transpose();
-            let jtj = &gt * &g;
-            let grad = &gt * DVector::from_column_slice(&r);
-            let scale = (0..np).map(|i| jtj[(i, i)]).fold(0.0, f64::max).max(1e-300);
+            let lin = &mut w.lin;
+            run.g.tr_mul_to(&run.g, &mut lin.jtj);
+            lin.grad.gemv_tr(1.0, &run.g, &DVectorView::from_slice(&w.r, w.r.len()), 0.0);
+            let scale = (0..np).map(|i| lin.jtj[(i, i)]).fold(0.0, f64::max).max(1e-300);
             let mut accepted = false;
             let mut claimed = false;
             let (mut trials, mut qp_failures, mut forward_failures) = (0, 0, 0);
@@ -959,14 +1240,15 @@ impl Estimator {
                     break;
                 }
                 trials += 1;
-                let mut a = jtj.clone();
+                let lin = &mut w.lin;
+                lin.a.copy_from(&lin.jtj);
                 for i in 0..np {
-                    a[(i, i)] += mu * (jtj[(i, i)] + 1e-12 * scale);
+                    lin.a[(i, i)] += mu * (lin.jtj[(i, i)] + 1e-12 * scale);
                 }
-                let dp = if self.constrained() {
+                if self.constrained() {
                     let u_now = self.ws.u().to_vec();
-                    match self.constrained_step(&a, &grad, &p, &u_now) {
-                        Some(dp) => dp,
+                    match self.constrained_step(&lin.a, &lin.grad, &run.p, &u_now) {
+                        Some(dp) => lin.dp.copy_from_slice(dp.as_slice()),
                         None => {
                             qp_failures += 1;
                             mu *= 10.0;
@@ -974,27 +1256,31 @@ impl Estimator {
                         }
                     }
                 } else {
-                    let Some(chol) = a.cholesky() else {
+                    if !lin.chol.factor(lin.a.as_view()) {
                         mu *= 10.0;
                         continue;
-                    };
-                    chol.solve(&(-&grad))
-                };
-                let p_trial: Vec<f64> = p.iter().zip(dp.iter()).map(|(a, b)| a + b).collect();
-                z_backup.copy_from_slice(&self.ws.z);
-                let trial = self.forward_solve(&p_trial, actuator_lengths, true, true, &mut loads, &mut act);
+                    }
+                    for (d, g) in lin.dp.iter_mut().zip(lin.grad.iter()) {
+                        *d = -g;
+                    }
+                    lin.chol.solve_in_place(&mut lin.dp);
+                }
+                for ((t, a), b) in w.p_trial.iter_mut().zip(&run.p).zip(&w.lin.dp) {
+                    *t = a + b;
+                }
+                w.z_backup.copy_from_slice(&self.ws.z);
+                let trial = self.forward_solve(&w.p_trial, actuator_lengths, true, true, &mut w.loads, &mut w.act);
                 let ok = match trial {
                     Ok(rep) => {
-                        let mut rt = Vec::new();
-                        let ct = self.residuals(&p_trial, sensor_lengths, &mut rt);
+                        let ct = self.residuals(&w.p_trial, sensor_lengths, &mut w.rt);
                         // Strictly lower: a step below the forward solves' resolution
                         // leaves the cost unchanged and must not count as progress.
                         if ct.is_finite() && ct < cost {
-                            let pn = p.iter().map(|v| v * v).sum::<f64>().sqrt();
-                            let step = dp.norm();
+                            let pn = run.p.iter().map(|v| v * v).sum::<f64>().sqrt();
+                            let step = w.lin.dp.iter().map(|v| v * v).sum::<f64>().sqrt();
                             claimed = step <= self.settings.step_tolerance * (1.0 + pn) || (cost - ct) <= 1e-12 * cost;
-                            p = p_trial;
-                            r = rt;
+                            run.p.copy_from_slice(&w.p_trial);
+                            std::mem::swap(&mut w.r, &mut w.rt);
                             cost = ct;
                             report = rep;
                             true
@@ -1012,14 +1298,14 @@ impl Estimator {
                     accepted = true;
                     break;
                 }
-                self.ws.z.copy_from_slice(&z_backup);
+                self.ws.z.copy_from_slice(&w.z_backup);
                 mu *= 10.0;
             }
             if accepted {
                 exact = false;
             } else {
                 // Back to the state at `p` (the workspace and the load vectors).
-                self.ws.z.copy_from_slice(&z_backup);
+                self.ws.z.copy_from_slice(&w.z_backup);
                 if self.remaining_s() <= 0.0 {
                     stop = Some(time_limit(self));
                     break;
@@ -1032,7 +1318,7 @@ impl Estimator {
                     stop = Some("no trial step's forward solve converged".into());
                     break;
                 }
-                match self.forward_solve(&p, actuator_lengths, true, false, &mut loads, &mut act) {
+                match self.forward_solve(&run.p, actuator_lengths, true, false, &mut w.loads, &mut w.act) {
                     Ok(rep) => report = rep,
                     Err(e) => {
                         stop = Some(format!("forward solve at the current iterate failed: {e}"));
@@ -1045,24 +1331,27 @@ impl Estimator {
             }
             if self.settings.force_model == ForceModel::Orthogonal {
                 // Keep each force in the plane normal to the current tangent.
-                let forces: Vec<Vector3<f64>> = (0..self.points.len()).map(|k| self.force(&p, k)).collect();
-                self.update_bases();
-                for (k, f) in forces.iter().enumerate() {
-                    p[2 * k] = f.dot(&self.bases[k][0]);
-                    p[2 * k + 1] = f.dot(&self.bases[k][1]);
+                w.forces.clear();
+                for k in 0..self.points.len() {
+                    w.forces.push(self.force(&run.p, k));
                 }
-                report = self.forward_solve(&p, actuator_lengths, true, false, &mut loads, &mut act)?;
-                cost = self.residuals(&p, sensor_lengths, &mut r);
+                self.update_bases();
+                for (k, f) in w.forces.iter().enumerate() {
+                    run.p[2 * k] = f.dot(&self.bases[k][0]);
+                    run.p[2 * k + 1] = f.dot(&self.bases[k][1]);
+                }
+                report = self.forward_solve(&run.p, actuator_lengths, true, false, &mut w.loads, &mut w.act)?;
+                cost = self.residuals(&run.p, sensor_lengths, &mut w.r);
                 exact = false;
             }
             if claimed {
                 // Verify on the exact reduced Jacobian at this point.
                 if !exact {
-                    g = self.reduced_jacobian(&loads, &act)?;
+                    self.reduced_jacobian(w, &mut run.g)?;
                     exact = true;
                     fresh = true;
                 }
-                optimality = self.optimality(&g, &r, &p);
+                optimality = self.optimality(&mut w.lin, &run.g, &w.r, &run.p);
                 if optimality <= self.settings.gradient_tolerance || (!accepted && exact_at_start) {
                     converged = true;
                     break;
@@ -1076,22 +1365,23 @@ impl Estimator {
             if stale_ok && !fresh && cost <= 0.1 * cost_before {
                 continue;
             }
-            g = self.reduced_jacobian(&loads, &act)?;
+            self.reduced_jacobian(w, &mut run.g)?;
             fresh = true;
             exact = true;
-            gross = gross_misfit(self, &g, &r);
+            gross = self.gross_misfit(&mut w.lin.lsq, &run.g, &w.r);
         }
-        if converged && self.settings.force_prior_sigma.is_none() {
-            let dirs = self.unobservable_directions(&g);
-            if !dirs.is_empty() {
-                return Err(self.unobservable_error(&dirs));
-            }
+        if converged
+            && self.settings.force_prior_sigma.is_none()
+            && self.unobservable_directions(&mut w.lin, &run.g) > 0
+        {
+            return Err(self.unobservable_error(&w.lin));
         }
-        let mut est = self.pack(&p, &g, sensor_lengths, cost, converged, iterations, report)?;
+        self.pack(w, &run.p, &run.g, sensor_lengths, cost, converged, iterations, report, &mut run.est)?;
+        let est = &mut run.est;
         est.jacobian_fresh = exact;
         est.optimality = optimality;
         est.start = kind;
-        est.status = self.classify(&est);
+        est.status = self.classify(est);
         if converged && exact && stop.is_none() && !self.last_stability.0 {
             stop = Some(format!(
                 "the estimated shape is an unstable equilibrium (smallest projected stiffness eigenvalue {:.3e}): \
@@ -1099,77 +1389,107 @@ impl Estimator {
                 self.last_stability.1
             ));
         }
-        Ok(Run { est, stop, g, p, du: self.du.clone() })
+        run.stop = stop;
+        run.du.copy_from(&self.du);
+        Ok(())
     }
 
     /// The optimality measure `|G d|` of [`EstimatorSettings::gradient_tolerance`]
     /// (infinite when the Gauss-Newton step cannot be formed).
-    fn optimality(&self, g: &DMatrix<f64>, r: &[f64], p: &[f64]) -> f64 {
+    fn optimality(&self, lin: &mut Linear, g: &DMatrix<f64>, r: &[f64], p: &[f64]) -> f64 {
         let np = p.len();
-        let gt = g.transpose();
-        let mut a = &gt * g;
-        let grad = &gt * DVector::from_column_slice(r);
-        let scale = (0..np).map(|i| a[(i, i)]).fold(0.0, f64::max).max(1e-300);
+        g.tr_mul_to(g, &mut lin.a);
+        lin.grad.gemv_tr(1.0, g, &DVectorView::from_slice(r, r.len()), 0.0);
+        let scale = (0..np).map(|i| lin.a[(i, i)]).fold(0.0, f64::max).max(1e-300);
         for i in 0..np {
-            a[(i, i)] += 1e-12 * scale;
+            lin.a[(i, i)] += 1e-12 * scale;
         }
-        let d = if self.constrained() {
-            self.constrained_step(&a, &grad, p, self.ws.u())
-        } else {
-            a.cholesky().map(|c| c.solve(&(-&grad)))
-        };
-        match d {
-            Some(d) => (g * d).norm(),
-            None => f64::INFINITY,
+        if self.constrained() {
+            return match self.constrained_step(&lin.a, &lin.grad, p, self.ws.u()) {
+                Some(d) => (g * d).norm(),
+                None => f64::INFINITY,
+            };
         }
+        if !lin.chol.factor(lin.a.as_view()) {
+            return f64::INFINITY;
+        }
+        for (d, gr) in lin.dp.iter_mut().zip(lin.grad.iter()) {
+            *d = -gr;
+        }
+        lin.chol.solve_in_place(&mut lin.dp);
+        let mut gd2 = 0.0;
+        for i in 0..g.nrows() {
+            let v: f64 = (0..np).map(|c| g[(i, c)] * lin.dp[c]).sum();
+            gd2 += v * v;
+        }
+        gd2.sqrt()
     }
 
     /// Force directions (unit, over all points, global) whose data information is at
-    /// most `observability_threshold` times the largest (see its doc).
-    fn unobservable_directions(&self, g: &DMatrix<f64>) -> Vec<Vec<Vector3<f64>>> {
+    /// most `observability_threshold` times the largest (see its doc), into
+    /// `lin.dirs[..n]`; returns `n`.
+    fn unobservable_directions(&self, lin: &mut Linear, g: &DMatrix<f64>) -> usize {
+        lin.n_dirs = 0;
         let k = self.points.len();
         let nf = self.n_force_params();
         let np = g.ncols();
         let n_prior = if self.settings.force_prior_sigma.is_some() { 3 * k } else { 0 };
         let g_data = g.rows(0, g.nrows() - n_prior);
-        let info = g_data.transpose() * g_data;
-        let mut iff: DMatrix<f64> = info.view((0, 0), (nf, nf)).into_owned();
+        g_data.tr_mul_to(&g_data, &mut lin.info);
+        lin.iff.copy_from(&lin.info.view((0, 0), (nf, nf)));
         if np > nf {
             // Eliminate the actuator length errors (their rows make that block definite).
-            let idd = info.view((nf, nf), (np - nf, np - nf)).into_owned();
-            let idf = info.view((nf, 0), (np - nf, nf)).into_owned();
-            if let Some(c) = idd.cholesky() {
-                iff -= idf.transpose() * c.solve(&idf);
+            let nd = np - nf;
+            lin.idd.copy_from(&lin.info.view((nf, nf), (nd, nd)));
+            lin.idf.copy_from(&lin.info.view((nf, 0), (nd, nf)));
+            if lin.chol_d.factor(lin.idd.as_view()) {
+                // iff -= idf^T idd^-1 idf, column by column.
+                for c in 0..nf {
+                    let x = &mut lin.col[..nd];
+                    x.copy_from_slice(lin.idf.column(c).as_slice());
+                    lin.chol_d.solve_in_place(x);
+                    for r in 0..nf {
+                        let v: f64 = (0..nd).map(|i| lin.idf[(i, r)] * x[i]).sum();
+                        lin.iff[(r, c)] -= v;
+                    }
+                }
             }
         }
-        if iff.iter().any(|v| !v.is_finite()) {
-            return Vec::new();
+        if lin.iff.iter().any(|v| !v.is_finite()) || !lin.eig.compute(lin.iff.as_view()) {
+            return 0;
         }
-        let eig = SymmetricEigen::new(iff);
-        let lmax = eig.eigenvalues.iter().fold(0.0f64, |a, &b| a.max(b));
+        let lmax = (0..nf).map(|i| lin.eig.eigenvalue(i)).fold(0.0f64, f64::max);
         let d = self.settings.force_model.dims();
-        let mut dirs = Vec::new();
-        for (i, &l) in eig.eigenvalues.iter().enumerate() {
+        for i in 0..nf {
+            let l = lin.eig.eigenvalue(i);
             if lmax > 0.0 && l > self.settings.observability_threshold * lmax {
                 continue;
             }
-            let v = eig.eigenvectors.column(i);
-            let mut dir: Vec<Vector3<f64>> = (0..k)
-                .map(|kk| {
-                    self.force_basis(kk).iter().enumerate().fold(Vector3::zeros(), |a, (c, e)| a + e * v[d * kk + c])
-                })
-                .collect();
+            if lin.n_dirs == lin.dirs.len() {
+                lin.dirs.push(Vec::with_capacity(k));
+            }
+            let dir = &mut lin.dirs[lin.n_dirs];
+            dir.clear();
+            for kk in 0..k {
+                let (basis, nb) = self.force_basis(kk);
+                let v = basis[..nb]
+                    .iter()
+                    .enumerate()
+                    .fold(Vector3::zeros(), |a, (c, e)| a + e * lin.eig.eigenvector(i, d * kk + c));
+                dir.push(v);
+            }
             let n = dir.iter().map(|x| x.norm_squared()).sum::<f64>().sqrt();
             if n > 0.0 {
                 dir.iter_mut().for_each(|x| *x /= n);
             }
-            dirs.push(dir);
+            lin.n_dirs += 1;
         }
-        dirs
+        lin.n_dirs
     }
 
-    /// The error for unobservable force directions (no prior), naming them.
-    fn unobservable_error(&self, dirs: &[Vec<Vector3<f64>>]) -> Error {
+    /// The error for the unobservable force directions in `lin.dirs` (no prior), naming them.
+    fn unobservable_error(&self, lin: &Linear) -> Error {
+        let dirs = &lin.dirs[..lin.n_dirs];
         let used = self.mask.iter().filter(|b| **b).count();
         let text: Vec<String> = dirs
             .iter()
@@ -1227,9 +1547,12 @@ impl Estimator {
         EstimateStatus::Ok
     }
 
+    /// Fills `e` (all but status, optimality, start, elapsed time and
+    /// `jacobian_fresh`) from the run's final state, reusing its storage.
     #[allow(clippy::too_many_arguments)]
     fn pack(
         &mut self,
+        w: &mut Buffers,
         p: &[f64],
         g: &DMatrix<f64>,
         ys: &[f64],
@@ -1237,135 +1560,181 @@ impl Estimator {
         converged: bool,
         iterations: usize,
         report: SolveReport,
-    ) -> Result<Estimate> {
-        let model = &self.model;
+        e: &mut Estimate,
+    ) -> Result<()> {
         let k = self.points.len();
         let nf = self.n_force_params();
+        let np = g.ncols();
         let d = self.settings.force_model.dims();
-        let info = g.transpose() * g;
-        let cov_p = info.clone().try_inverse().filter(|c| c.iter().all(|v| v.is_finite()));
-        let Some(cov_p) = cov_p else {
+        let lin = &mut w.lin;
+        // Parameter covariance: the inverse of the normal matrix, by LU (the solve
+        // of a singular matrix gives entries that are not finite).
+        g.tr_mul_to(g, &mut lin.info);
+        lin.lu.factor(&lin.info);
+        for c in 0..np {
+            let x = &mut lin.col[..np];
+            x.iter_mut().enumerate().for_each(|(i, v)| *v = if i == c { 1.0 } else { 0.0 });
+            lin.lu.solve_in_place(x);
+            lin.cov_p.column_mut(c).copy_from_slice(x);
+        }
+        if lin.cov_p.iter().any(|v| !v.is_finite()) {
             return Err(Error::arg(
                 "sensor_lengths",
                 "the force directions are not observable from these measurements (singular normal matrix): set force_prior_sigma or use more sensors",
             ));
-        };
+        }
         // Map parameter covariance to global force covariance: F = T p_f.
-        let mut t = DMatrix::zeros(3 * k, nf);
+        lin.t.fill(0.0);
         for kk in 0..k {
-            for (c, e) in self.force_basis(kk).iter().enumerate() {
+            let (basis, nb) = self.force_basis(kk);
+            for (c, b) in basis[..nb].iter().enumerate() {
                 for i in 0..3 {
-                    t[(3 * kk + i, d * kk + c)] = e[i];
+                    lin.t[(3 * kk + i, d * kk + c)] = b[i];
                 }
             }
         }
-        let cov_f = &t * cov_p.view((0, 0), (nf, nf)) * t.transpose();
+        // tc = T cov_p[:nf, :nf], cov_f = tc T^T.
+        for r in 0..3 * k {
+            for c in 0..nf {
+                lin.tc[(r, c)] = (0..nf).map(|j| lin.t[(r, j)] * lin.cov_p[(j, c)]).sum();
+            }
+        }
+        if e.force_covariance.shape() != (3 * k, 3 * k) {
+            e.force_covariance = DMatrix::zeros(3 * k, 3 * k);
+        }
+        for c in 0..3 * k {
+            for r in 0..3 * k {
+                e.force_covariance[(r, c)] = (0..nf).map(|j| lin.tc[(r, j)] * lin.t[(c, j)]).sum();
+            }
+        }
         // Information without the prior rows.
         let n_prior = if self.settings.force_prior_sigma.is_some() { 3 * k } else { 0 };
         let g_data = g.rows(0, g.nrows() - n_prior);
-        let info_data = g_data.transpose() * g_data;
-        let q = self.ws.q().to_vec();
-        forward(model, &mut self.chain, &q);
-        let mut forces = Vec::with_capacity(k);
-        let mut forces_local = Vec::with_capacity(k);
-        let mut std_local = Vec::with_capacity(k);
-        let mut information_local = Vec::with_capacity(k);
-        let mut observability = Vec::with_capacity(k);
+        g_data.tr_mul_to(&g_data, &mut lin.info);
+        let model = &self.model;
+        e.q.clear();
+        e.q.extend_from_slice(self.ws.q());
+        forward(model, &mut self.chain, &e.q);
+        e.forces.clear();
+        e.forces_local.clear();
+        e.force_std_local.clear();
+        e.information_local.clear();
+        let obs = match self.settings.force_prior_sigma {
+            Some(_) => {
+                let o = e.observability.get_or_insert_with(Vec::new);
+                o.clear();
+                Some(o)
+            }
+            None => {
+                e.observability = None;
+                None
+            }
+        };
+        let mut obs = obs;
         for kk in 0..k {
-            let fr = frame_at(model, &self.chain, &q, &self.points[kk]);
+            let fr = frame_at(model, &self.chain, &e.q, &self.points[kk]);
             let f = self.force(p, kk);
-            forces.push(f);
-            forces_local.push(fr.r.transpose() * f);
-            let ck: Matrix3<f64> = cov_f.fixed_view::<3, 3>(3 * kk, 3 * kk).into_owned();
+            e.forces.push(f);
+            e.forces_local.push(fr.r.transpose() * f);
+            let ck: Matrix3<f64> = e.force_covariance.fixed_view::<3, 3>(3 * kk, 3 * kk).into_owned();
             let cl = fr.r.transpose() * ck * fr.r;
-            std_local.push(Vector3::new(
+            e.force_std_local.push(Vector3::new(
                 cl[(0, 0)].max(0.0).sqrt(),
                 cl[(1, 1)].max(0.0).sqrt(),
                 cl[(2, 2)].max(0.0).sqrt(),
             ));
             // Information along each local axis: e^T T^T ... projected; for the free
             // model it is the local-frame diagonal of the data normal matrix block.
+            let (basis, nb) = self.force_basis(kk);
             let mut il = Vector3::zeros();
             for ax in 0..3 {
-                let e = fr.r.column(ax).into_owned();
-                let coeffs: Vec<f64> = self.force_basis(kk).iter().map(|b| b.dot(&e)).collect();
+                let axis = fr.r.column(ax).into_owned();
+                let mut coeffs = [0.0; 3];
+                for (c, b) in basis[..nb].iter().enumerate() {
+                    coeffs[c] = b.dot(&axis);
+                }
                 let mut acc = 0.0;
-                for (a, ca) in coeffs.iter().enumerate() {
-                    for (b, cb) in coeffs.iter().enumerate() {
-                        acc += ca * cb * info_data[(d * kk + a, d * kk + b)];
+                for (a, ca) in coeffs[..nb].iter().enumerate() {
+                    for (b, cb) in coeffs[..nb].iter().enumerate() {
+                        acc += ca * cb * lin.info[(d * kk + a, d * kk + b)];
                     }
                 }
                 il[ax] = acc;
             }
-            information_local.push(il);
-            if let Some(sf) = self.settings.force_prior_sigma {
+            e.information_local.push(il);
+            if let (Some(sf), Some(o)) = (self.settings.force_prior_sigma, obs.as_mut()) {
                 let v = Vector3::new(cl[(0, 0)], cl[(1, 1)], cl[(2, 2)]);
-                observability.push(v.map(|x| 1.0 - x / (sf * sf)));
+                o.push(v.map(|x| 1.0 - x / (sf * sf)));
             }
         }
-        let mut sensor_residuals = vec![f64::NAN; model.sensors.len()];
+        let ns = model.sensors.len();
+        e.sensor_residuals.clear();
+        e.sensor_residuals.resize(ns, f64::NAN);
         for (i, s) in model.sensors.iter().enumerate() {
             if self.mask[i] {
-                sensor_residuals[i] = length_change(model, &s.path, &q) - ys[i];
+                e.sensor_residuals[i] = length_change(model, &s.path, &e.q) - ys[i];
             }
         }
-        let actuator_length_errors =
-            if self.settings.actuator_sigma.is_some() { p[nf..].to_vec() } else { vec![0.0; model.actuators.len()] };
+        e.actuator_length_errors.clear();
+        if self.settings.actuator_sigma.is_some() {
+            e.actuator_length_errors.extend_from_slice(&p[nf..]);
+        } else {
+            e.actuator_length_errors.resize(model.actuators.len(), 0.0);
+        }
         // Fit statistic: every weighted row against every estimated parameter.
-        let chi2 = 2.0 * cost;
-        let dof = g.nrows().saturating_sub(g.ncols());
-        let p_value = chi_square_sf(chi2, dof);
+        e.chi2 = 2.0 * cost;
+        e.degrees_of_freedom = g.nrows().saturating_sub(g.ncols());
+        e.p_value = chi_square_sf(e.chi2, e.degrees_of_freedom);
         let ss = self.settings.sensor_sigma;
-        let normalized_residuals: Vec<f64> = sensor_residuals.iter().map(|v| v / ss).collect();
-        let mut order: Vec<usize> = (0..model.sensors.len()).filter(|&i| self.mask[i]).collect();
-        let key = |i: usize| {
-            let v = normalized_residuals[i].abs();
-            if v.is_nan() {
-                f64::INFINITY
-            } else {
-                v
+        e.normalized_residuals.clear();
+        e.normalized_residuals.extend(e.sensor_residuals.iter().map(|v| v / ss));
+        // The three used sensors with the largest |normalised residual| (NaN first),
+        // ties in sensor order: a stable sort's first three, without its buffer.
+        let key = |v: f64| if v.is_nan() { f64::INFINITY } else { v.abs() };
+        e.worst_sensors.clear();
+        for i in (0..ns).filter(|&i| self.mask[i]) {
+            let ki = key(e.normalized_residuals[i]);
+            let at = e
+                .worst_sensors
+                .iter()
+                .position(|&j| key(e.normalized_residuals[j]).total_cmp(&ki) == std::cmp::Ordering::Less)
+                .unwrap_or(e.worst_sensors.len());
+            if at < 3 {
+                if e.worst_sensors.len() == 3 {
+                    e.worst_sensors.pop();
+                }
+                e.worst_sensors.insert(at, i);
             }
-        };
-        order.sort_by(|&a, &b| key(b).total_cmp(&key(a)));
-        order.truncate(3);
-        let unobservable_directions =
-            if self.settings.force_prior_sigma.is_some() { self.unobservable_directions(g) } else { Vec::new() };
-        Ok(Estimate {
-            status: EstimateStatus::Ok,
-            chi2,
-            degrees_of_freedom: dof,
-            p_value,
-            normalized_residuals,
-            worst_sensors: order,
-            unobservable_directions,
-            optimality: f64::NAN,
-            start: StartPoint::ZeroForce,
-            elapsed_s: 0.0,
-            forces,
-            forces_local,
-            force_covariance: cov_f,
-            force_std_local: std_local,
-            information_local,
-            observability: self.settings.force_prior_sigma.map(|_| observability),
-            q,
-            u: self.ws.u().to_vec(),
-            actuator_length_errors,
-            sensor_residuals,
-            cost,
-            converged,
-            iterations,
-            forward_report: report,
-            parameters: p.to_vec(),
-            jacobian_fresh: true,
-        })
+        }
+        if self.settings.force_prior_sigma.is_some() {
+            let n = self.unobservable_directions(&mut w.lin, g);
+            let out = &mut e.unobservable_directions;
+            out.truncate(n);
+            for (i, dir) in w.lin.dirs[..n].iter().enumerate() {
+                if i < out.len() {
+                    out[i].clone_from(dir);
+                } else {
+                    out.push(dir.clone());
+                }
+            }
+        } else {
+            e.unobservable_directions.clear();
+        }
+        e.status = EstimateStatus::Ok;
+        e.optimality = f64::NAN;
+        e.start = StartPoint::ZeroForce;
+        e.elapsed_s = 0.0;
+        e.u.clear();
+        e.u.extend_from_slice(self.ws.u());
+        e.cost = cost;
+        e.converged = converged;
+        e.iterations = iterations;
+        e.forward_report = report;
+        e.parameters.clear();
+        e.parameters.extend_from_slice(p);
+        e.jacobian_fresh = true;
+        Ok(())
     }
-}
-
-/// `|r - G x|^2` minimised over `x`: the chi-square left by the linearised best fit.
-fn linearised_min_chi2(g: &DMatrix<f64>, r: &[f64]) -> f64 {
-    let rv = DVector::from_column_slice(r);
-    let x = g.clone().svd(true, true).solve(&rv, 1e-12).unwrap_or_else(|_| DVector::zeros(g.ncols()));
-    (rv - g * x).norm_squared()
 }
 
 /// `P(X >= chi2)` for `X` chi-square with `dof` degrees of freedom: the regularised
@@ -1388,10 +1757,13 @@ pub fn chi_square_sf(chi2: f64, dof: usize) -> f64 {
 /// last good estimate (status ok, unobservable or bound active; a misfit is
 /// returned but never warm-starts the next sample); a failed sample reports its
 /// error and the next sample starts again from the zero-force solution.
+/// [`Tracker::update_into`] allocates nothing per sample (see [`Estimator`]).
 #[derive(Debug)]
 pub struct Tracker {
     estimator: Estimator,
-    last: Option<Estimate>,
+    /// The last good estimate (valid when `has_last`).
+    last: Estimate,
+    has_last: bool,
     /// Samples in a row that were allowed chord steps.
     stale_samples: usize,
     /// Samples in a row that may take their steps with the previous sample's final
@@ -1404,7 +1776,7 @@ pub struct Tracker {
 impl Tracker {
     /// Wraps an estimator.
     pub fn new(estimator: Estimator) -> Self {
-        Self { estimator, last: None, stale_samples: 0, refresh_every: 10 }
+        Self { estimator, last: Estimate::default(), has_last: false, stale_samples: 0, refresh_every: 10 }
     }
 
     /// Estimates one sample. An estimate whose status does not feed a warm start
@@ -1412,21 +1784,28 @@ impl Tracker {
     /// sample starts from the last good one; an error makes the next sample start
     /// from the zero-force solution.
     pub fn update(&mut self, actuator_lengths: &[f64], sensor_lengths: &[f64]) -> Result<Estimate> {
+        let mut out = Estimate::default();
+        self.update_into(actuator_lengths, sensor_lengths, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Tracker::update`] into `out`, reusing its storage: a control loop that
+    /// keeps one `Estimate` allocates nothing per sample (without bounds; see
+    /// [`Estimator`]). On an error `out` is unspecified.
+    pub fn update_into(&mut self, actuator_lengths: &[f64], sensor_lengths: &[f64], out: &mut Estimate) -> Result<()> {
         let allow_stale = self.stale_samples < self.refresh_every;
-        let start = self.last.take();
-        let out = self.estimator.estimate_inner(actuator_lengths, sensor_lengths, start.as_ref(), allow_stale);
-        match out {
-            Ok(e) => {
-                if e.status.feeds_warm_start() {
+        let start = if self.has_last { Some(&self.last) } else { None };
+        match self.estimator.estimate_inner(actuator_lengths, sensor_lengths, start, allow_stale, out) {
+            Ok(()) => {
+                if out.status.feeds_warm_start() {
                     self.stale_samples = if allow_stale { self.stale_samples + 1 } else { 0 };
-                    self.last = Some(e.clone());
-                } else {
-                    self.last = start;
+                    self.last.clone_from(out);
+                    self.has_last = true;
                 }
-                Ok(e)
+                Ok(())
             }
             Err(e) => {
-                self.last = None;
+                self.has_last = false;
                 Err(e)
             }
         }
@@ -1439,7 +1818,7 @@ impl Tracker {
 
     /// Forgets the last estimate.
     pub fn reset(&mut self) {
-        self.last = None;
+        self.has_last = false;
         self.stale_samples = 0;
     }
 }
