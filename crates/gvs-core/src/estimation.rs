@@ -587,9 +587,10 @@ impl Estimator {
             }
         }
         if !cfg!(feature = "constrained") {
-            for (name, set) in
-                [("max_force", settings.max_force.is_some()), ("actuator_force_limits", settings.actuator_force_limits.is_some())]
-            {
+            for (name, set) in [
+                ("max_force", settings.max_force.is_some()),
+                ("actuator_force_limits", settings.actuator_force_limits.is_some()),
+            ] {
                 if set {
                     return Err(Error::arg(
                         name,
@@ -1619,18 +1620,10 @@ impl Estimator {
         e.forces_local.clear();
         e.force_std_local.clear();
         e.information_local.clear();
-        let obs = match self.settings.force_prior_sigma {
-            Some(_) => {
-                let o = e.observability.get_or_insert_with(Vec::new);
-                o.clear();
-                Some(o)
-            }
-            None => {
-                e.observability = None;
-                None
-            }
-        };
-        let mut obs = obs;
+        match self.settings.force_prior_sigma {
+            Some(_) => e.observability.get_or_insert_with(Vec::new).clear(),
+            None => e.observability = None,
+        }
         for kk in 0..k {
             let fr = frame_at(model, &self.chain, &e.q, &self.points[kk]);
             let f = self.force(p, kk);
@@ -1662,7 +1655,7 @@ impl Estimator {
                 il[ax] = acc;
             }
             e.information_local.push(il);
-            if let (Some(sf), Some(o)) = (self.settings.force_prior_sigma, obs.as_mut()) {
+            if let (Some(sf), Some(o)) = (self.settings.force_prior_sigma, e.observability.as_mut()) {
                 let v = Vector3::new(cl[(0, 0)], cl[(1, 1)], cl[(2, 2)]);
                 o.push(v.map(|x| 1.0 - x / (sf * sf)));
             }

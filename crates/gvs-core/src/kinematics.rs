@@ -722,7 +722,11 @@ fn step_jacobian(
             }
         }
     }
-    j.gemm(1.0, &adinv, tmp, 0.0);
+    // j = Ad^-1 tmp, column by column with fixed-size products (no packing buffer).
+    for c in 0..j.ncols() {
+        let col = adinv * tmp.fixed_view::<6, 1>(0, c);
+        j.fixed_view_mut::<6, 1>(0, c).copy_from(&col);
+    }
 }
 
 #[cfg(test)]

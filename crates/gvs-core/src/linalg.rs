@@ -226,8 +226,9 @@ impl DenseLeastSquares {
     /// Storage for `m x n` matrices.
     pub fn new(m: usize, n: usize) -> Self {
         let k = m.min(n);
-        let req = svd_scratch::<f64>(m, n, ComputeSvdVectors::Thin, ComputeSvdVectors::No, Par::Seq, Default::default())
-            .or(StackReq::EMPTY);
+        let req =
+            svd_scratch::<f64>(m, n, ComputeSvdVectors::Thin, ComputeSvdVectors::No, Par::Seq, Default::default())
+                .or(StackReq::EMPTY);
         Self { a: Mat::zeros(m, n), s: Diag::zeros(k), u: Mat::zeros(m, k), stack: MemBuffer::new(req) }
     }
 
@@ -242,8 +243,9 @@ impl DenseLeastSquares {
             }
         }
         let stack = MemStack::new(&mut self.stack);
-        let ok = svd(self.a.as_ref(), self.s.as_mut(), Some(self.u.as_mut()), None, Par::Seq, stack, Default::default())
-            .is_ok();
+        let ok =
+            svd(self.a.as_ref(), self.s.as_mut(), Some(self.u.as_mut()), None, Par::Seq, stack, Default::default())
+                .is_ok();
         let total: f64 = r.iter().map(|v| v * v).sum();
         if !ok {
             return total;

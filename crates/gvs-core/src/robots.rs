@@ -14,8 +14,7 @@
 //! [`Model::paper_1module`]: crate::Model::paper_1module
 
 use crate::robot_file::{
-    ActuatorSpec, BaseSpec, CalibrationSpec, DiscretizationSpec, LinkSpec, RobotSpec, RodSpec, SectionSpec,
-    SensorSpec,
+    ActuatorSpec, BaseSpec, CalibrationSpec, DiscretizationSpec, LinkSpec, RobotSpec, RodSpec, SectionSpec, SensorSpec,
 };
 use std::collections::BTreeMap;
 

@@ -8,21 +8,34 @@ use gvs_core::kinematics::PointLoad;
 use gvs_core::{solve_statics, LoadSpec, Model, SolveOptions, StaticSolution, StaticsInput, Workspace};
 use nalgebra::Vector3;
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
+/// Counts the allocations of each thread (the tests of this file run in parallel).
 struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    // `try_with`: no count (and no panic) while the thread's locals are torn down.
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocated() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -51,17 +64,17 @@ fn warm_solves_allocate_nothing() {
         act[0] += 2e-4;
         act[4] -= 1e-4;
         let input = StaticsInput { actuation: &act, loads: &loads, gravity: model.gravity };
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = allocated();
         let report = solve_statics(&model, &mut ws, &input, true, &opts).unwrap();
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        let after = allocated();
         counts.push(after - before);
         assert!(report.iterations >= 1, "step {step} did no work");
     }
     // A cold solve into the same workspace allocates nothing either.
     let input = StaticsInput { actuation: &act, loads: &loads, gravity: model.gravity };
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocated();
     solve_statics(&model, &mut ws, &input, false, &opts).unwrap();
-    counts.push(ALLOCATIONS.load(Ordering::SeqCst) - before);
+    counts.push(allocated() - before);
     assert!(counts.iter().all(|&c| c == 0), "allocations per solve: {counts:?}");
 }
 
@@ -78,19 +91,19 @@ fn six_strains() -> Model {
     m
 }
 
-/// Configuration S1 with a tip force ramping along the base -z axis, sample `i`
-/// of `n`: the measured rod and sensor length changes.
+/// Configuration S7 with a growing tip force (0.5 to 1.1 N), sample `i` of `n`:
+/// the measured rod and sensor length changes.
 fn sample(model: &Model, i: usize, n: usize) -> (StaticSolution, Vector3<f64>) {
-    let act = model.actuation_from_rod_lengths(&[0.15, 0.16, 0.16, 0.29, 0.32, 0.29]).unwrap();
-    let f = Vector3::new(0.1, 0.05, -0.2 - 1.8 * i as f64 / (n - 1) as f64);
+    let act = model.actuation_from_rod_lengths(&[0.15, 0.163, 0.163, 0.319, 0.313, 0.319]).unwrap();
+    let f = Vector3::new(0.3, -0.6, 0.8) * (0.5 + 0.5 * i as f64 / (n - 1) as f64);
     let loads = [LoadSpec { at: model.length, force: f, moment: Vector3::zeros() }];
     (model.solve(&act, &loads, None, None, &SolveOptions::default()).unwrap(), f)
 }
 
 fn allocations<T>(f: impl FnOnce() -> T) -> (usize, T) {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocated();
     let out = f();
-    (ALLOCATIONS.load(Ordering::SeqCst) - before, out)
+    (allocated() - before, out)
 }
 
 #[test]
@@ -158,12 +171,13 @@ fn tracker_samples_and_warm_estimates_allocate_nothing() {
             }
             assert!(counts.iter().all(|&c| c == 0), "{name} variant {v}: allocations per warm estimate {counts:?}");
             let (truth, _) = &samples[n - 1];
-            let (c_owned, e) = allocations(|| {
-                est.estimate(&truth.actuator_lengths, &truth.sensor_lengths, Some(&start)).unwrap()
-            });
+            let (c_owned, e) =
+                allocations(|| est.estimate(&truth.actuator_lengths, &truth.sensor_lengths, Some(&start)).unwrap());
             assert_eq!(e.status, EstimateStatus::Ok);
             assert!(c_owned <= 16, "{name} variant {v}: Estimator::estimate allocated {c_owned} times");
-            println!("{name} variant {v}: owned Tracker::update / Estimator::estimate allocate only the result: {c_owned}");
+            println!(
+                "{name} variant {v}: owned Tracker::update / Estimator::estimate allocate only the result: {c_owned}"
+            );
         }
     }
 }

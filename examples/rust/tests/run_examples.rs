@@ -9,8 +9,11 @@ use std::process::Command;
 /// Configuration S1 of the paper's robot with gravity and the given tip force.
 fn s1(model: &Model, f: Vector3<f64>) -> StaticSolution {
     let act = model.actuation_from_rod_lengths(&[0.15, 0.16, 0.16, 0.29, 0.32, 0.29]).unwrap();
-    let loads: Vec<LoadSpec> =
-        if f == Vector3::zeros() { vec![] } else { vec![LoadSpec { at: model.length, force: f, moment: Vector3::zeros() }] };
+    let loads: Vec<LoadSpec> = if f == Vector3::zeros() {
+        vec![]
+    } else {
+        vec![LoadSpec { at: model.length, force: f, moment: Vector3::zeros() }]
+    };
     model.solve(&act, &loads, None, None, &SolveOptions::default()).unwrap()
 }
 

@@ -17,7 +17,14 @@ fn main() -> gvs_core::Result<()> {
     println!("variant: {}, frame: tip local (x = backbone tangent)", s.variant);
     for i in 0..3 {
         let v = s.axis(i);
-        println!("eigenvalue {} (m^2/N^2): {:.6e}, eigenvector: [{:.6}, {:.6}, {:.6}]", i + 1, s.eigenvalues[i], v[0], v[1], v[2]);
+        println!(
+            "eigenvalue {} (m^2/N^2): {:.6e}, eigenvector: [{:.6}, {:.6}, {:.6}]",
+            i + 1,
+            s.eigenvalues[i],
+            v[0],
+            v[1],
+            v[2]
+        );
     }
     Ok(())
 }
