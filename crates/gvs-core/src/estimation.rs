@@ -1098,43 +1098,46 @@ impl Estimator {
         let first = if start.is_some() { StartPoint::Warm } else { StartPoint::ZeroForce };
         let mut best = std::mem::replace(&mut w.best, Run::new(0, 0, 0));
         let result = self.run(w, &mut best, ya, ys, start, first, allow_stale);
-        let result = result.and_then(|()| {
-            if !self.needs_restart(&best) {
-                return Ok(());
-            }
-            let zero_force = start.is_some();
-            let from_previous = self.has_previous && start.map_or(true, |s| s.parameters != self.previous.parameters);
-            let mut cand = std::mem::replace(&mut w.cand, Run::new(0, 0, 0));
-            let prev = std::mem::take(&mut self.previous);
-            for (use_prev, kind) in [(false, StartPoint::ZeroForce), (true, StartPoint::Previous)] {
-                if (use_prev && !from_previous) || (!use_prev && !zero_force) {
-                    continue;
-                }
-                if self.remaining_s() <= 0.0 {
-                    break;
-                }
-                // A restart that fails (its forward solve, the time bound) leaves the best run.
-                let s = if use_prev { Some(&prev) } else { None };
-                if self.run(w, &mut cand, ya, ys, s, kind, false).is_ok() {
-                    let better = match (cand.stop.is_none(), best.stop.is_none()) {
-                        (true, false) => true,
-                        (false, true) => false,
-                        _ => cand.est.cost < best.est.cost,
-                    };
-                    if better {
-                        std::mem::swap(&mut best, &mut cand);
-                    }
-                }
-                if !self.needs_restart(&best) {
-                    break;
-                }
-            }
-            self.previous = prev;
-            w.cand = cand;
-            Ok(())
-        });
+        if result.is_ok() && self.needs_restart(&best) {
+            self.restart(w, &mut best, ya, ys, start);
+        }
         w.best = best;
         result
+    }
+
+    /// The restarts of [`Estimator::estimate_restarts`]: from the zero-force
+    /// solution (after a warm start) and from the previous good estimate, each
+    /// replacing `best` when it is better.
+    fn restart(&mut self, w: &mut Buffers, best: &mut Run, ya: &[f64], ys: &[f64], start: Option<&Estimate>) {
+        let zero_force = start.is_some();
+        let from_previous = self.has_previous && start.map_or(true, |s| s.parameters != self.previous.parameters);
+        let mut cand = std::mem::replace(&mut w.cand, Run::new(0, 0, 0));
+        let prev = std::mem::take(&mut self.previous);
+        for (use_prev, kind) in [(false, StartPoint::ZeroForce), (true, StartPoint::Previous)] {
+            if (use_prev && !from_previous) || (!use_prev && !zero_force) {
+                continue;
+            }
+            if self.remaining_s() <= 0.0 {
+                break;
+            }
+            // A restart that fails (its forward solve, the time bound) leaves the best run.
+            let s = if use_prev { Some(&prev) } else { None };
+            if self.run(w, &mut cand, ya, ys, s, kind, false).is_ok() {
+                let better = match (cand.stop.is_none(), best.stop.is_none()) {
+                    (true, false) => true,
+                    (false, true) => false,
+                    _ => cand.est.cost < best.est.cost,
+                };
+                if better {
+                    std::mem::swap(best, &mut cand);
+                }
+            }
+            if !self.needs_restart(best) {
+                break;
+            }
+        }
+        self.previous = prev;
+        w.cand = cand;
     }
 
     /// A run ended without a verified minimum (not for lack of time), or its fit is
