@@ -6,7 +6,7 @@ use gvs_core::model::LinkKind;
 use gvs_core::robot_file::{with_basis, BasisChoice};
 use gvs_core::Model;
 
-const PAPER: &str = include_str!("../../../python/rdsr/robots/rdsr_2module.toml");
+const PAPER: &str = gvs_core::robots::RDSR_2MODULE_TOML;
 
 fn all_six(order: usize, intervals: usize) -> BasisChoice {
     let strain: BTreeMap<String, usize> = ["torsion", "bend_y", "bend_z", "elongation", "shear_y", "shear_z"]
