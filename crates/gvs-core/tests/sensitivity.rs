@@ -272,8 +272,9 @@ fn the_variants_differ_where_they_should() {
         // Laterally the free-rod paper variant is over twenty times softer.
         assert!(p.eigenvalues[2] > 20.0 * l.eigenvalues[2]);
     }
-    // With gravity on S1-S3: the geometric stiffness of the rod forces and of the
-    // weight separates locked and exact by tens of percent (docs/method.md section 6).
+    // With gravity on S1-S3: the weight's geometric stiffness (the rod forces add
+    // none on this basis) separates locked and exact: 13-17 % in Jh, 19-38 % in the
+    // eigenvalues (docs/method.md section 6).
     println!("locked vs exact with gravity, tip, local frame:");
     // Measured (default discretisation): |Jh_l - Jh_e| / |Jh_e| and the
     // eigenvalue ratios in %; asserted to 2 % of the value and 1 point.
