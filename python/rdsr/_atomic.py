@@ -14,12 +14,13 @@ refused, an existing file unless overwriting was asked for (``--force``).
 
 from __future__ import annotations
 
+import abc
 import contextlib
 import os
 import secrets
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import IO, Any, Union
+from typing import IO, Any, TypeVar, Union
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -178,3 +179,31 @@ def atomic_write(
     """``with atomic_write(path) as f:`` writes ``f`` to ``path`` only if the block ends well."""
     with AtomicFile(path, mode, encoding=encoding, newline=newline) as a:
         yield a.file
+
+
+_W = TypeVar("_W", bound="AtomicWriter")
+
+
+class AtomicWriter(abc.ABC):
+    """A writer over an :class:`AtomicFile` (``self._out``): :meth:`close` puts the
+    file in place, :meth:`abort` drops it; as a context manager it closes when the
+    block ends well and aborts when it raises, so the old file survives a failure."""
+
+    _out: AtomicFile
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Finishes the file and puts it in place."""
+
+    def abort(self) -> None:
+        """Drops what was written; the file stays as it was."""
+        self._out.discard()
+
+    def __enter__(self: _W) -> _W:
+        return self
+
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()

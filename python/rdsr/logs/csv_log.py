@@ -26,7 +26,7 @@ from typing import IO, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from rdsr._atomic import AtomicFile
+from rdsr._atomic import AtomicFile, AtomicWriter
 from rdsr.logs.data import LogData, _write_all
 from rdsr.logs.reader import LogReader, _Block, _check_for_writing, _chunk_rows, _Source
 from rdsr.logs.schema import (
@@ -386,7 +386,7 @@ def _check_columns(found: Sequence[str], schema: LogSchema, where: str) -> None:
         )
 
 
-class CsvLogWriter:
+class CsvLogWriter(AtomicWriter):
     """Writes a CSV log chunk by chunk and its metadata file (see the module doc).
 
     The rows go to a temporary file beside ``path``; :meth:`close` renames it onto
@@ -422,19 +422,6 @@ class CsvLogWriter:
         if not self._out.done:
             self._out.commit()
             write_metadata(self.path, log_metadata(self.path, self.schema))
-
-    def abort(self) -> None:
-        """Drops what was written; the file stays as it was."""
-        self._out.discard()
-
-    def __enter__(self) -> CsvLogWriter:
-        return self
-
-    def __exit__(self, exc_type: object, *exc: object) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 def log_metadata(path: PathLike, schema: LogSchema) -> dict[str, Any]:

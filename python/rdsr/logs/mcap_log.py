@@ -12,7 +12,7 @@ from typing import IO, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from rdsr._atomic import AtomicFile
+from rdsr._atomic import AtomicFile, AtomicWriter
 from rdsr.logs.data import LogData, _write_all
 from rdsr.logs.reader import LogReader, _Block, _check_for_writing, _chunk_rows, _Source
 from rdsr.logs.schema import (
@@ -416,7 +416,7 @@ def _ns(t: float, where: str, offset_ns: int = 0) -> int:
     return ns
 
 
-class McapLogWriter:
+class McapLogWriter(AtomicWriter):
     """Writes an MCAP log chunk by chunk (see the module doc for the layout).
 
     The file is written to a temporary file beside ``path`` and renamed onto ``path``
@@ -592,19 +592,6 @@ class McapLogWriter:
                 self._out.discard()
                 raise
             self._out.commit()
-
-    def abort(self) -> None:
-        """Drops what was written; the file stays as it was."""
-        self._out.discard()
-
-    def __enter__(self) -> McapLogWriter:
-        return self
-
-    def __exit__(self, exc_type: object, *exc: object) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 @dataclass(frozen=True, eq=False)
