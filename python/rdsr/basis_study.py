@@ -183,14 +183,19 @@ def default_cases(model: Model, tip_force: float = TIP_FORCE) -> list[Case]:
     ]
 
 
-@functools.lru_cache(maxsize=8)
 def _model(text: str, basis: Basis) -> Model:
-    return Model.from_toml_str(text, basis=basis)
+    """The model of ``text`` on ``basis``, built once per process and basis."""
+    return _cached_model(text, tuple(sorted(basis.strain.items())), basis.intervals)
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_model(text: str, strain: tuple[tuple[str, int], ...], intervals: int) -> Model:
+    return Model.from_toml_str(text, basis=Basis(dict(strain), intervals))
 
 
 def _solve(text: str, basis: Basis, case: Case) -> Outcome:
     """One case on one basis (runs in a worker; the model is cached per process)."""
-    model = _model(text, _hashable(basis))
+    model = _model(text, basis)
     loads = [PointForce("tip", case.tip_force)] if any(case.tip_force) else []
     start = time.perf_counter()
     try:
@@ -201,24 +206,6 @@ def _solve(text: str, basis: Basis, case: Case) -> Outcome:
         return Outcome(None, None, time.perf_counter() - start, str(e).splitlines()[0])
     seconds = time.perf_counter() - start
     return Outcome(tuple(sol.tip_position), tuple(sol.sensor_lengths), seconds)
-
-
-class _Key(Basis):
-    """A hashable :class:`Basis` (its strain orders as a sorted tuple) for caching."""
-
-    def __hash__(self) -> int:
-        return hash((tuple(sorted(self.strain.items())), self.intervals))
-
-    def __eq__(self, other: object) -> bool:
-        return (
-            isinstance(other, Basis)
-            and dict(self.strain) == dict(other.strain)
-            and self.intervals == other.intervals
-        )
-
-
-def _hashable(basis: Basis) -> Basis:
-    return _Key(dict(basis.strain), basis.intervals)
 
 
 def _star(args: tuple[str, Basis, Case]) -> Outcome:
@@ -262,7 +249,7 @@ def run(
         raise ValueError("cases: expected at least one case")
     bases = [reference] + [b for _, b in cands]
     # Validate every basis here (a bad one is a named error, not a worker's traceback).
-    dofs = [_model(text, _hashable(b)).n_dof for b in bases]
+    dofs = [_model(text, b).n_dof for b in bases]
     tasks = [(text, b, c) for b in bases for c in case_list]
     stream: Iterable[Outcome] = (
         map(_star, tasks) if executor is None else executor.map(_star, tasks)

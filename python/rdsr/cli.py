@@ -252,12 +252,10 @@ def _basis_study(args: argparse.Namespace) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
     from rdsr import basis_study
-    from rdsr.model import BASES, PAPER_ROBOT, all_strains
+    from rdsr.model import BASES, all_strains, paper_robot_text
 
     if args.robot is None:
-        from importlib import resources
-
-        text = resources.files("rdsr").joinpath("robots", PAPER_ROBOT).read_text(encoding="utf-8")
+        text = paper_robot_text()
     else:
         Model.from_toml(args.robot)  # a bad file is a named error before any work
         with open(args.robot, encoding="utf-8") as f:

@@ -31,6 +31,11 @@ PAPER_ROBOT = "rdsr_2module.toml"
 
 ArcLength = Union[float, Literal["tip"]]
 
+
+def paper_robot_text() -> str:
+    """The bundled paper robot file (``robots/rdsr_2module.toml``), as text."""
+    return resources.files("rdsr").joinpath("robots", PAPER_ROBOT).read_text(encoding="utf-8")
+
 #: Default size limits of a robot model (``gvs_core::Limits``, crates/gvs-core/src/limits.rs):
 #: ``max_dof`` (generalised coordinates), ``max_unknowns`` (coordinates plus
 #: length-controlled actuator forces, the solver's dense system), ``max_segments``
@@ -288,8 +293,7 @@ class Model:
                 elongation only, as in the file), ``"converged"`` (all six strains,
                 converged for this soft material; see :data:`BASES`) or a :class:`Basis`.
         """
-        text = resources.files("rdsr").joinpath("robots", PAPER_ROBOT).read_text(encoding="utf-8")
-        return cls.from_toml_str(text, basis=basis)
+        return cls.from_toml_str(paper_robot_text(), basis=basis)
 
     @classmethod
     def from_toml(
