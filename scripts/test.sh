@@ -11,6 +11,8 @@ step "setup"
 scripts/setup.sh
 # pyo3's build script: use the venv's interpreter for cargo too.
 export PYO3_PYTHON="$ROOT/.venv/bin/python"
+# Incremental caches only pay off on rebuilds; a one-shot run saves their disk.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
 
 step "cargo fmt --all -- --check"
 cargo fmt --all -- --check
