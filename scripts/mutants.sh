@@ -12,7 +12,7 @@
 #   extra arguments go to cargo-mutants, after `--` to cargo test, e.g. a
 #   fast test selection and one function:
 #     scripts/mutants.sh --quick --re add_hessian_with -- --lib \
-#         --test derivative_blocks --test references --test quadrature_constants
+#         --test suite derivative_blocks:: references:: quadrature_constants::
 # Results: mutants.out/ in the repository root (caught.txt, missed.txt, timeout.txt, unviable.txt).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"

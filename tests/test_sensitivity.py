@@ -4,7 +4,7 @@
 References: the eigen-decomposition identities of a symmetric matrix; the
 rotation of S between frames computed from the solution's own frames; the
 axial compliance of the straight arm in closed form; the Rust tests'
-statements about the variants (crates/gvs-core/tests/sensitivity.rs); the
+statements about the variants (crates/gvs-core/tests/suite/sensitivity.rs); the
 linearisation dS ~ |Jh e| F for a small force; independent forward solves for
 the inverse statics. Tolerances follow from double rounding (1e-12 relative
 for identities), from the O(F) nonlinearity of dS (0.12 F, measured in the

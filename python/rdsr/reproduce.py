@@ -413,7 +413,7 @@ def reproduce_paper(
         "is `[1 + e + kappa_y d_z - kappa_z d_y, 0, 0]`: rod lengths are linear in q, "
         "`dB/dq = 0`, so the rod forces add **no geometric stiffness** and the locked and "
         "exact variants differ only through the geometric stiffness of gravity (and of "
-        "external loads). This is asserted in crates/gvs-core/tests/sensitivity.rs "
+        "external loads). This is asserted in crates/gvs-core/tests/suite/sensitivity.rs "
         "(`locked_equals_exact_on_the_straight_weightless_arm`) and shows here (relative "
         "difference = Frobenius norm of Jh_locked - Jh_exact over that of Jh_exact, tip, "
         "local frame):"

@@ -4,8 +4,7 @@
 use gvs_core::{LoadSpec, Model, SolveOptions};
 use nalgebra::Vector3;
 
-mod common;
-use common::{CONFIGURATIONS, PAPER};
+use crate::common::{CONFIGURATIONS, PAPER};
 
 #[test]
 fn configurations_s1_to_s7_converge_from_straight() {

@@ -1,8 +1,7 @@
 //! Physics against independent references: beam theory, the elastica,
 //! constant-curvature tendon bending, global equilibrium.
 
-mod common;
-use common::*;
+use crate::common::*;
 use gvs_core::kinematics::PointLoad;
 use nalgebra::Vector3;
 

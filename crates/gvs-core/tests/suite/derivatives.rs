@@ -2,8 +2,7 @@
 //! Jacobian J(X), the actuation matrix B = (dy/dq)^T for straight and helical
 //! routing, and the full residual Jacobian of the forward problem.
 
-mod common;
-use common::*;
+use crate::common::*;
 use gvs_core::kinematics::PointLoad;
 use gvs_core::lengths::{add_gradient, length_change};
 use gvs_core::lie::vee;

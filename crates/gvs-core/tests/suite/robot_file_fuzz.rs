@@ -15,9 +15,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::Instant;
 
 const ROBOTS: [(&str, &str); 3] = [
-    ("rdsr_2module", include_str!("../robots/rdsr_2module.toml")),
-    ("rdsr_1module", include_str!("../robots/rdsr_1module.toml")),
-    ("tendon_3", include_str!("../robots/tendon_3.toml")),
+    ("rdsr_2module", include_str!("../../robots/rdsr_2module.toml")),
+    ("rdsr_1module", include_str!("../../robots/rdsr_1module.toml")),
+    ("tendon_3", include_str!("../../robots/tendon_3.toml")),
 ];
 
 /// Seed of the whole run (fixed: the cases are the same on every run).

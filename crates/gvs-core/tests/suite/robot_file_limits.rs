@@ -7,7 +7,7 @@ use gvs_core::{solve_statics, Error, Limits, Model, SolveOptions, StaticsInput, 
 use std::fmt::Write;
 use std::time::Instant;
 
-const TWO_MODULE: &str = include_str!("../robots/rdsr_2module.toml");
+const TWO_MODULE: &str = include_str!("../../robots/rdsr_2module.toml");
 
 fn robot_error(r: gvs_core::Result<Model>) -> (String, String) {
     match r {

@@ -7,7 +7,7 @@
 //! the `*_18dof` values by the library's GVS on the paper's 18-DOF basis with
 //! 64 intervals per module and 6 length points (the default is 8 and 3), the
 //! `*_cosserat` values by the shooting solution of the Cosserat rod equations
-//! (all six strains, `tests/common/cosserat.rs`, 800 RK4 steps per module).
+//! (all six strains, `tests/suite/common/cosserat.rs`, 800 RK4 steps per module).
 //! Units: m, N, m^2/N^2 (eigenvalues of `S = Jh^T Jh` at the tip, ascending).
 
 /// One configuration's reference values.

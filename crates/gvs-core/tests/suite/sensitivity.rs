@@ -9,8 +9,7 @@ use gvs_core::statics::sensor_jacobian;
 use gvs_core::{Error, LoadSpec, Model, SolveOptions, StaticSolution};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
-mod common;
-use common::{CONFIGURATIONS as CONFIGS, PAPER};
+use crate::common::{CONFIGURATIONS as CONFIGS, PAPER};
 
 /// The six tangential-force-study configurations of docs/method.md section 7 and the paper's lambda_xl.
 const TANGENTIAL: [([f64; 6], f64); 6] = [

@@ -18,8 +18,8 @@
 //! fourth order up to a small second-order term, so a convergence test alone
 //! misses it; the direct comparisons here see it at 1e-5 against 1e-14.
 
-mod common;
-use common::golub_welsch;
+use crate::common;
+use crate::common::golub_welsch;
 use gvs_core::model::{LinkKind, GAUSS2};
 use gvs_core::quadrature::gauss_legendre_unit;
 use gvs_core::Model;

@@ -23,8 +23,7 @@
 //! block's error 1e-3 relative, 1000 times the tolerance; the tests assert this
 //! directly (the scaled block must fail the same check).
 
-mod common;
-use common::*;
+use crate::common::*;
 use gvs_core::basis::BasisPoint;
 use gvs_core::kinematics::{external_forces, forward, frame_at, jacobian_at, ChainBuffer, PointLoad};
 use gvs_core::lie::vee;
@@ -37,7 +36,7 @@ use nalgebra::{DMatrix, Vector3};
 const EPS: f64 = 1e-5;
 const TOL: f64 = 1e-6;
 
-const TENDON3: &str = include_str!("../robots/tendon_3.toml");
+const TENDON3: &str = include_str!("../../robots/tendon_3.toml");
 
 /// `tendon_3.toml` with an extra force-controlled helical tendon.
 fn tendon3_helical() -> Model {

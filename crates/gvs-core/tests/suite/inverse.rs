@@ -9,7 +9,7 @@ use nalgebra::Vector3;
 
 #[test]
 fn commands_reach_targets_on_the_paper_trajectory() {
-    let model = Model::from_toml_str(include_str!("../robots/rdsr_2module.toml")).unwrap();
+    let model = Model::from_toml_str(include_str!("../../robots/rdsr_2module.toml")).unwrap();
     let weight = Vector3::new(0.3 * 9.81, 0.0, 0.0); // 300 gf hanging from the tip (gravity along +x)
     let loads = [PointLoad::at(&model, model.length, weight, Vector3::zeros()).unwrap()];
     let mut a = vec![0.0; 6];

@@ -16,9 +16,8 @@
 //!   with all six strains active (converged basis) against the shooting
 //!   solution of the Cosserat rod equations on the same physical model.
 
-mod common;
-use common::cosserat::Cosserat;
-use common::*;
+use crate::common::cosserat::Cosserat;
+use crate::common::*;
 use gvs_core::kinematics::PointLoad;
 use gvs_core::model::LinkKind;
 use gvs_core::{Model, SolveOptions};

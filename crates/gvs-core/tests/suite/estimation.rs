@@ -6,8 +6,8 @@ use gvs_core::estimation::{Estimate, Estimator, EstimatorSettings, ForceModel, T
 use gvs_core::{LoadSpec, Model, SolveOptions, StaticSolution};
 use nalgebra::Vector3;
 
-mod common;
-use common::PAPER;
+use crate::common;
+use crate::common::PAPER;
 const S5: [f64; 6] = common::CONFIGURATIONS[4].1;
 const S6: [f64; 6] = common::CONFIGURATIONS[5].1;
 const S7: [f64; 6] = common::CONFIGURATIONS[6].1;

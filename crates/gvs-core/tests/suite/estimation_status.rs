@@ -8,8 +8,8 @@ use gvs_core::{Error, LoadSpec, Model, SolveOptions, StaticSolution};
 use nalgebra::Vector3;
 use std::time::Instant;
 
-mod common;
-use common::PAPER;
+use crate::common;
+use crate::common::PAPER;
 const S7: [f64; 6] = common::CONFIGURATIONS[6].1;
 const S3: [f64; 6] = common::CONFIGURATIONS[2].1;
 

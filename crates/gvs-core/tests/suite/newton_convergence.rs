@@ -6,8 +6,7 @@
 //! count rises; the tests assert both on the exact tangent, and show on a
 //! deliberately wrong tangent that the same assertions fail.
 
-mod common;
-use common::*;
+use crate::common::*;
 use gvs_core::kinematics::PointLoad;
 use gvs_core::solver::evaluate_system;
 use gvs_core::{Model, StaticsInput, Workspace};
@@ -121,7 +120,7 @@ fn cold_newton_is_quadratic_with_force_controlled_and_helical_tendons() {
     // tendon_3: force-controlled tendons, torsion and shear active (nonzero
     // geometric stiffness), gravity and a tip load; general: a rod, a helix,
     // a rigid link, a rotated base.
-    let tendon3 = Model::from_toml_str(include_str!("../robots/tendon_3.toml")).unwrap();
+    let tendon3 = Model::from_toml_str(include_str!("../../robots/tendon_3.toml")).unwrap();
     let general = general_model();
     // Bounds on r_k+1 / r_k^2: about 10 times the measured value (0.15 and 1.8).
     let cases: [(&str, &Model, Vec<f64>, f64, f64); 2] =

@@ -6,9 +6,9 @@ use gvs_core::model::{Control, LinkKind, Routing};
 use gvs_core::{Error, Model};
 use std::f64::consts::PI;
 
-const TWO_MODULE: &str = include_str!("../robots/rdsr_2module.toml");
-const ONE_MODULE: &str = include_str!("../robots/rdsr_1module.toml");
-const TENDON_3: &str = include_str!("../robots/tendon_3.toml");
+const TWO_MODULE: &str = include_str!("../../robots/rdsr_2module.toml");
+const ONE_MODULE: &str = include_str!("../../robots/rdsr_1module.toml");
+const TENDON_3: &str = include_str!("../../robots/tendon_3.toml");
 
 /// Component indices in twist order.
 const TORSION: usize = 0;

@@ -2,9 +2,7 @@
 //! results (bitwise), in input order, each with its own error, on the paper
 //! basis and on a basis with all six strains active.
 
-mod common;
-
-use common::{CONFIGURATIONS, PAPER};
+use crate::common::{CONFIGURATIONS, PAPER};
 use gvs_core::batch::{estimate_many, SolveJob};
 use gvs_core::estimation::{Estimator, EstimatorSettings};
 use gvs_core::{Error, LoadSpec, Model, SolveOptions};

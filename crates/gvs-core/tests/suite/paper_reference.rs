@@ -15,11 +15,10 @@
 //! and the library's default discretisation against them with tolerances near
 //! its discretisation error (measured: see each assertion).
 
-mod common;
 #[path = "reference/paper_configurations.rs"]
 mod reference;
-use common::cosserat::Cosserat;
-use common::*;
+use crate::common::cosserat::Cosserat;
+use crate::common::*;
 use gvs_core::sensitivity::{Frame, SensitivityAnalysis, SensitivityVariant};
 use gvs_core::{Model, SolveOptions};
 use nalgebra::Vector3;

@@ -6,9 +6,7 @@
 //! arm, each step a plain Newton solve (no section-turn bound, no
 //! continuation) warm-started from the previous step.
 
-mod common;
-
-use common::{tip_frame, CONFIGURATIONS, PAPER};
+use crate::common::{tip_frame, CONFIGURATIONS, PAPER};
 use gvs_core::kinematics::PointLoad;
 use gvs_core::{solve_statics, Error, Model, SolveOptions, SolveReport, StaticsInput, Workspace};
 use nalgebra::Vector3;

@@ -56,7 +56,7 @@ pub fn frame_at_x(model: &Model, q: &[f64], x: f64) -> gvs_core::lie::Se3<f64> {
 }
 
 /// The bundled paper robot (docs/method.md section 7).
-pub const PAPER: &str = include_str!("../../robots/rdsr_2module.toml");
+pub const PAPER: &str = include_str!("../../../robots/rdsr_2module.toml");
 
 /// Rod readings of docs/method.md section 7's configurations S1..S7 (m, rods 1..6).
 pub const CONFIGURATIONS: [(&str, [f64; 6]); 7] = [

@@ -10,8 +10,8 @@ use gvs_core::statics::{tangent_stiffness, tangent_stiffness_dual, StaticsBuffer
 use gvs_core::{solve_statics, Model, SolveOptions, StaticsInput, Workspace};
 use nalgebra::{DMatrix, Vector3};
 
-mod common;
-use common::general_model;
+use crate::common;
+use crate::common::general_model;
 
 fn paper() -> Model {
     Model::from_toml_str(common::PAPER).unwrap()
