@@ -176,6 +176,10 @@ class EstimateInterrupted(KeyboardInterrupt):
         self.partial = partial
         self.rows = rows
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # pickles (a worker process reports it to rdsr.parallel_logs) with its fields
+        return (EstimateInterrupted, (self.partial, self.rows))
+
 
 #: Unit (``""``: none, ``"1"``: dimensionless) and meaning of an output column by prefix.
 _OUTPUT_UNITS = {

@@ -6,6 +6,8 @@
                   [--force-points tip,0.16] [--sensor-sigma M] [--actuator-sigma M]
                   [--prior-sigma N] [--force-model free|orthogonal] [--chunk-rows N]
                   [--force] [--quiet]
+    rdsr estimate --log IN1 IN2 ... --out-dir DIR [--out-format csv|mcap] [--jobs N]
+                  [options as above]   (several logs, one worker process per log)
     rdsr calibrate --data CAL.csv --out TABLE.toml [--robot FILE] [--kind strain|length]
                    [--r0 OHM] [--force]
     rdsr simulate --robot FILE --rod-lengths a,b,c,... [--tip-force fx,fy,fz] [--json]
@@ -344,41 +346,99 @@ def _model_from(path: str | None) -> Model:
 
 
 def _estimate(args: argparse.Namespace) -> int:
-    from rdsr._progress import bar
-    from rdsr.batch import estimate_log, log_rows
     from rdsr.calibration import Calibration
 
-    inputs = [args.log, args.robot, args.calibration]
-    _check_outputs(args, [("--out", p) for p in _with_metadata(args.out)], inputs)
+    logs: list[str] = args.log
+    if args.out is None and args.out_dir is None:
+        raise ValueError("--out or --out-dir: name the output (one log) or folder (several)")
+    if args.out is not None and args.out_dir is not None:
+        raise ValueError("--out and --out-dir: give one of them, not both")
+    if args.out is not None and len(logs) > 1:
+        raise ValueError(
+            f"--out {args.out}: {len(logs)} logs need an output each; use --out-dir DIR"
+        )
+    if args.out_dir is not None and not os.path.isdir(args.out_dir):
+        raise ValueError(f"--out-dir {args.out_dir}: not an existing folder")
+    if args.out is not None:
+        outs = [args.out]
+    else:
+        from rdsr.parallel_logs import output_path
+
+        outs = [os.fspath(output_path(log, args.out_dir, "." + args.out_format)) for log in logs]
+    inputs = [*logs, args.robot, args.calibration]
+    _check_outputs(
+        args, [("--out" if args.out else "--out-dir", p) for o in outs for p in _with_metadata(o)],
+        inputs,
+    )
     model = _model_from(args.robot)
     if args.calibration:
         cal = Calibration.from_toml(args.calibration, robot=model)
     else:
         cal = Calibration.from_model(args.robot or model, r0=args.r0)
-    points: list[ArcLength] = list(args.force_points)
-    with bar(log_rows(args.log), "rdsr estimate", "row", enabled=not args.quiet) as b:
+    options: dict[str, object] = {
+        "calibration": cal,
+        "force_points": list(args.force_points),
+        "sensor_sigma": args.sensor_sigma,
+        "actuator_sigma": args.actuator_sigma,
+        "force_prior_sigma": args.prior_sigma,
+        "force_model": args.force_model,
+        "chunk_rows": args.chunk_rows,
+        **_log_options(args),
+    }
+    if len(logs) == 1:
+        return _estimate_one_log(args, model, logs[0], outs[0], options)
+    return _estimate_many_logs(args, model, logs, outs, options)
+
+
+def _estimate_one_log(
+    args: argparse.Namespace, model: Model, log: str, out: str, options: dict[str, object]
+) -> int:
+    from rdsr._progress import bar
+    from rdsr.batch import estimate_log, log_rows
+
+    with bar(log_rows(log), "rdsr estimate", "row", enabled=not args.quiet) as b:
 
         def progress(done: int, failures: int) -> None:
             b.update(done - b.n)
             b.set_postfix(failures=failures, refresh=False)
 
         summary = estimate_log(
-            model,
-            _log_source(args, model),
-            args.out,
-            calibration=cal,
-            force_points=points,
-            sensor_sigma=args.sensor_sigma,
-            actuator_sigma=args.actuator_sigma,
-            force_prior_sigma=args.prior_sigma,
-            force_model=args.force_model,
-            chunk_rows=args.chunk_rows,
-            progress=progress,
-            **_log_options(args),
+            model, _log_source(args, model, log), out, progress=progress, **options
         )
-    print(f"rdsr estimate: {args.log} -> {args.out}")
+    print(f"rdsr estimate: {log} -> {out}")
     print(f"  {summary}")
     return EXIT_OK if summary.failures == 0 else EXIT_NOT_CONVERGED
+
+
+def _estimate_many_logs(
+    args: argparse.Namespace,
+    model: Model,
+    logs: list[str],
+    outs: list[str],
+    options: dict[str, object],
+) -> int:
+    from rdsr._progress import bar
+    from rdsr.parallel_logs import LogResult, estimate_logs
+
+    sources = [_log_source(args, model, log, opener=True) for log in logs]
+    with bar(len(logs), "rdsr estimate", "log", enabled=not args.quiet) as b:
+
+        def done(r: LogResult) -> None:
+            b.update(1)
+
+        results = estimate_logs(model, sources, outs, jobs=args.jobs, on_done=done, **options)
+    code = EXIT_OK
+    for log, r in zip(logs, results):
+        if r.summary is not None:
+            print(f"rdsr estimate: {log} -> {r.out}")
+            print(f"  {r.summary}")
+            if r.summary.failures:
+                code = EXIT_NOT_CONVERGED
+        else:
+            err = r.error
+            print(f"rdsr estimate: {log}: failed: {type(err).__name__}: {err}", file=sys.stderr)
+            code = EXIT_NOT_CONVERGED
+    return code
 
 
 def _calibrate(args: argparse.Namespace) -> int:
@@ -768,23 +828,27 @@ def _add_log_options(est: argparse.ArgumentParser) -> None:
     )
 
 
-def _log_source(args: argparse.Namespace, model: Model) -> object:
-    """``--log`` as a path, or a ROS 2 bag reader with the ``--ros-*`` topics."""
-    import os
+def _log_source(
+    args: argparse.Namespace, model: Model, log: str, *, opener: bool = False
+) -> object:
+    """A ``--log`` as a path, or a ROS 2 bag reader with the ``--ros-*`` topics (with
+    ``opener``, a picklable callable that opens it, for a worker process)."""
+    import functools
 
     from rdsr.logs import read_rosbag2
 
     if args.ros_actuators is None and args.ros_sensors is None:
-        if os.path.isdir(args.log):
+        if os.path.isdir(log):
             raise ValueError(
-                f"--log: {args.log} is a folder (a rosbag2 bag?): name its topics with "
+                f"--log: {log} is a folder (a rosbag2 bag?): name its topics with "
                 "--ros-actuators and --ros-sensors"
             )
-        return args.log
+        return log
     if args.ros_actuators is None or args.ros_sensors is None:
         raise ValueError("--ros-actuators and --ros-sensors: a ROS 2 bag needs both topics")
-    return read_rosbag2(
-        args.log,
+    open_bag = functools.partial(
+        read_rosbag2,
+        log,
         model,
         args.ros_actuators,
         args.ros_sensors,
@@ -795,6 +859,7 @@ def _log_source(args: argparse.Namespace, model: Model) -> object:
         chunk_rows=args.chunk_rows,
         joint_names=args.ros_joints,
     )
+    return open_bag if opener else open_bag()
 
 
 def _log_options(args: argparse.Namespace) -> dict[str, object]:
@@ -904,16 +969,32 @@ def build_parser() -> argparse.ArgumentParser:
     est.add_argument(
         "--log",
         required=True,
+        nargs="+",
         type=_input_log,
         metavar="IN",
-        help="input log (.csv, .mcap or a rosbag2 folder)",
+        help="input log(s) (.csv, .mcap or a rosbag2 folder); several logs run in parallel, "
+        "one worker process per log (--jobs)",
     )
     est.add_argument(
         "--out",
-        required=True,
         type=_output_file(".csv", ".mcap"),
         metavar="OUT",
-        help="output (.csv or .mcap)",
+        help="output of one log (.csv or .mcap)",
+    )
+    est.add_argument(
+        "--out-dir",
+        metavar="DIR",
+        help="output folder for several logs: DIR/<log name>.estimate.<--out-format>",
+    )
+    est.add_argument(
+        "--out-format", choices=["csv", "mcap"], default="csv", help="with --out-dir (csv)"
+    )
+    est.add_argument(
+        "--jobs",
+        type=_integer(1),
+        default=None,
+        metavar="N",
+        help="worker processes for several logs (default: every core)",
     )
     est.add_argument(
         "--calibration",
@@ -1065,8 +1146,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     except KeyboardInterrupt as e:
         from rdsr.batch import EstimateInterrupted
+        from rdsr.parallel_logs import LogsInterrupted
 
-        what = str(e) if isinstance(e, EstimateInterrupted) else "interrupted"
+        what = str(e) if isinstance(e, (EstimateInterrupted, LogsInterrupted)) else "interrupted"
         print(f"rdsr: {what}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:

@@ -1,11 +1,12 @@
 //! Many forward solves or estimates at once, on every core (feature `parallel`).
 //!
-//! Each rayon worker holds its own [`Workspace`] (forward solves) or builds a
-//! fresh [`Estimator`] per sample (estimates), so that every result is exactly
-//! the one-at-a-time call's: [`Model::solve`] with no start for a forward
-//! problem, [`Estimator::estimate`] of a newly built estimator with no start for
-//! a sample (a fresh estimator has no last good estimate to restart from, which
-//! keeps each sample independent of the others and of their order). Results come
+//! Each rayon worker holds its own [`Workspace`] (forward solves) or its own
+//! [`Estimator`], forgotten before every sample ([`Estimator::forget`]), so that
+//! every result is exactly the one-at-a-time call's: [`Model::solve`] with no
+//! start for a forward problem, [`Estimator::estimate`] of a newly built
+//! estimator with no start for a sample (a fresh estimator has no last good
+//! estimate to restart from, which keeps each sample independent of the others
+//! and of their order). Results come
 //! back in input order, each with its own `Result`: one failed problem does not
 //! stop the others.
 
@@ -49,6 +50,18 @@ pub fn estimate_many(
 ) -> Vec<Result<Estimate>> {
     samples
         .par_iter()
-        .map(|&(a, s)| Estimator::new(model, settings.clone()).and_then(|mut e| e.estimate(a, s, None)))
+        .map_init(
+            // One estimator per worker, forgotten before each sample: the same result
+            // as a new estimator per sample, without rebuilding one for every sample.
+            // Settings that an estimator refuses give each sample that error.
+            || Estimator::new(model, settings.clone()).ok(),
+            |est, &(a, s)| match est {
+                Some(e) => {
+                    e.forget();
+                    e.estimate(a, s, None)
+                }
+                None => Estimator::new(model, settings.clone()).and_then(|mut e| e.estimate(a, s, None)),
+            },
+        )
         .collect()
 }

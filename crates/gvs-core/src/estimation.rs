@@ -692,6 +692,16 @@ impl Estimator {
         &self.settings
     }
 
+    /// Forgets every earlier estimate (the last good one, its reduced Jacobian and
+    /// stability): the next estimate is exactly what a newly built estimator with
+    /// the same settings returns, without rebuilding the model and the buffers
+    /// (the batch API runs many independent samples on one estimator per worker).
+    pub fn forget(&mut self) {
+        self.has_last_g = false;
+        self.has_previous = false;
+        self.last_stability = (true, f64::NAN);
+    }
+
     fn n_force_params(&self) -> usize {
         self.points.len() * self.settings.force_model.dims()
     }

@@ -318,3 +318,40 @@ fn force_cone_and_rod_force_box_are_respected() {
     let bad = Estimator::new(&model, EstimatorSettings { max_force: Some(-1.0), ..Default::default() });
     assert!(bad.unwrap_err().to_string().contains("max_force"));
 }
+
+/// `forget` returns a used estimator to a new one's state: after other estimates
+/// (whose last good estimate, reduced Jacobian and stability it would otherwise keep),
+/// its answers are bitwise a new estimator's: cold, warm-started, and on an
+/// implausible fit (a gross sensor error), where an estimator with a memory tries a
+/// restart from its last good estimate.
+#[test]
+fn forget_makes_a_used_estimator_answer_as_a_new_one() {
+    let model = model();
+    let tip = model.length;
+    // a prior holds the tangential tip force, which these sensors do not observe
+    let settings = |s: &mut EstimatorSettings| {
+        s.sensor_sigma = 1e-4;
+        s.force_prior_sigma = Some(5.0);
+    };
+    let a = simulate(&model, &S7, &[(tip, Vector3::new(0.4, -0.2, 0.6))]);
+    let b = simulate(&model, &S7, &[(tip, Vector3::new(0.45, -0.25, 0.62))]);
+    let mut gross = b.sensor_lengths.clone();
+    for i in [1, 7, 12] {
+        gross[i] += 3e-3; // 30 sigma
+    }
+    let ea = estimator(&model, &[tip], settings).estimate(&a.actuator_lengths, &a.sensor_lengths, None).unwrap();
+    for (ys, start) in [(&b.sensor_lengths, Some(&ea)), (&b.sensor_lengths, None), (&gross, None)] {
+        let fresh = estimator(&model, &[tip], settings).estimate(&b.actuator_lengths, ys, start).unwrap();
+        let mut forgetting = estimator(&model, &[tip], settings);
+        forgetting.estimate(&a.actuator_lengths, &a.sensor_lengths, None).unwrap();
+        forgetting.forget();
+        let again = forgetting.estimate(&b.actuator_lengths, ys, start).unwrap();
+        assert_eq!(again.q, fresh.q);
+        assert_eq!(again.forces, fresh.forces);
+        assert_eq!(again.force_covariance, fresh.force_covariance);
+        assert_eq!(again.iterations, fresh.iterations);
+        assert_eq!(again.status, fresh.status);
+        assert_eq!(again.start, fresh.start);
+        assert_eq!(again.jacobian_fresh, fresh.jacobian_fresh);
+    }
+}
