@@ -26,6 +26,14 @@ from __future__ import annotations
 from rdsr import study
 from rdsr._core import ConvergenceError, Estimate, RobotFileError, Sensitivity, StaticSolution
 from rdsr._core import __version__ as _core_version
+from rdsr.contact import (
+    Contact,
+    ContactComparison,
+    ContactEstimate,
+    ContactEstimator,
+    ContactTracker,
+    compare_contact_models,
+)
 from rdsr.estimation import Estimator, Tracker
 from rdsr.model import BASES, FRAMES, VARIANTS, Basis, Model, PointForce, TipCommand
 
@@ -36,6 +44,11 @@ __all__ = [
     "FRAMES",
     "VARIANTS",
     "Basis",
+    "Contact",
+    "ContactComparison",
+    "ContactEstimate",
+    "ContactEstimator",
+    "ContactTracker",
     "ConvergenceError",
     "Estimate",
     "Estimator",
@@ -47,5 +60,6 @@ __all__ = [
     "TipCommand",
     "Tracker",
     "__version__",
+    "compare_contact_models",
     "study",
 ]

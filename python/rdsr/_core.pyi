@@ -387,6 +387,7 @@ class Estimator:
         max_time_s: float | None = None,
         misfit_p_value: float | None = None,
         observability_threshold: float | None = None,
+        gradient_tolerance: float | None = None,
     ) -> None:
         """force_points: arc lengths, m; sigmas in m (sensors, actuators) and N (prior);
         max_force (|f| bound per point) and actuator_force_limits ((min, max)) in N."""
@@ -395,8 +396,14 @@ class Estimator:
         actuator_lengths: ArrayLike,
         sensor_lengths: ArrayLike,
         start: Estimate | None = None,
+        moved_points: bool = False,
     ) -> Estimate:
-        """Length changes in m, shapes (n_actuators,) and (n_sensors,)."""
+        """Length changes in m, shapes (n_actuators,) and (n_sensors,); moved_points: the
+        start may come from an estimator with as many force points placed elsewhere."""
+    def with_force_points(self, force_points: ArrayLike) -> Estimator:
+        """The same model and settings with these force points (arc lengths, m)."""
+    @property
+    def gradient_tolerance(self) -> float: ...
     def estimate_many(
         self,
         actuator_lengths: ArrayLike,

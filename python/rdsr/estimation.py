@@ -126,6 +126,9 @@ class Estimator:
             ``"misfit"`` (core default 1e-6; 0 = off).
         observability_threshold: relative information below which a force
             direction counts as unobservable (core default 1e-8).
+        gradient_tolerance: first-order optimality required before an estimate
+            is converged: the distance to the minimum of the local Gauss-Newton
+            model, in posterior standard deviations (core default 1e-3).
 
     Every returned :class:`rdsr.Estimate` carries ``status`` (``"ok"``,
     ``"misfit"``, ``"unobservable"``, ``"bound_active"``): read it before
@@ -154,6 +157,7 @@ class Estimator:
         max_time_s: float | None = None,
         misfit_p_value: float | None = None,
         observability_threshold: float | None = None,
+        gradient_tolerance: float | None = None,
     ) -> None:
         core_model = _core_model(model)
         self._model = model if isinstance(model, Model) else Model(core_model)
@@ -171,6 +175,7 @@ class Estimator:
             max_time_s=max_time_s,
             misfit_p_value=misfit_p_value,
             observability_threshold=observability_threshold,
+            gradient_tolerance=gradient_tolerance,
         )
 
     def estimate(

@@ -75,8 +75,15 @@ fn force_model_name(m: ForceModel) -> &'static str {
 /// Whether estimates of `a` can warm-start `b`: the same reduced parameters
 /// (force points, force model, whether actuator length errors are estimated).
 /// Sigmas, prior, mask and iteration limits may differ.
-fn same_parameters(a: &EstimatorSettings, b: &EstimatorSettings) -> bool {
-    a.force_points == b.force_points
+/// `moved_points`: the force points may lie elsewhere (the same number of them),
+/// for a warm start of a located contact from a nearby location.
+fn same_parameters(a: &EstimatorSettings, b: &EstimatorSettings, moved_points: bool) -> bool {
+    let points = if moved_points {
+        a.force_points.len() == b.force_points.len()
+    } else {
+        a.force_points == b.force_points
+    };
+    points
         && a.force_model == b.force_model
         && a.actuator_sigma.is_some() == b.actuator_sigma.is_some()
 }
@@ -165,11 +172,13 @@ impl PyEstimator {
     /// misfit_p_value: chi-square p-value below which a fit is "misfit" (core
     /// default 1e-6; 0 = off). observability_threshold: relative information below
     /// which a force direction is unobservable (core default 1e-8).
+    /// gradient_tolerance: first-order optimality required before an estimate is
+    /// converged, in posterior standard deviations (core default 1e-3).
     #[new]
     #[pyo3(signature = (model, force_points, sensor_sigma=5e-4, actuator_sigma=None, force_prior_sigma=None,
                         force_model="free", max_force=None, sensor_mask=None, actuator_force_limits=None,
                         max_iterations=None, max_time_s=None, misfit_p_value=None,
-                        observability_threshold=None))]
+                        observability_threshold=None, gradient_tolerance=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -186,6 +195,7 @@ impl PyEstimator {
         max_time_s: Option<f64>,
         misfit_p_value: Option<f64>,
         observability_threshold: Option<f64>,
+        gradient_tolerance: Option<f64>,
     ) -> PyResult<Self> {
         guard(|| {
             let model = Arc::clone(&model.get().model);
@@ -233,6 +243,14 @@ impl PyEstimator {
             if let Some(t) = observability_threshold {
                 settings.observability_threshold = t;
             }
+            if let Some(t) = gradient_tolerance {
+                if !(t.is_finite() && t > 0.0) {
+                    return Err(PyValueError::new_err(format!(
+                        "gradient_tolerance: must be a finite number > 0, got {t}"
+                    )));
+                }
+                settings.gradient_tolerance = t;
+            }
             let estimator = Estimator::new(&model, settings.clone()).map_err(|e| map_error(py, e))?;
             let settings = Arc::new(estimator.settings().clone());
             Ok(Self { model, settings, estimator: Mutex::new(estimator) })
@@ -247,13 +265,16 @@ impl PyEstimator {
     /// Estimate with its status; raises ValueError on bad input or unobservable
     /// force directions (named), ConvergenceError (with `estimate`) when no
     /// verified minimum is reached within max_iterations or max_time_s.
-    #[pyo3(signature = (actuator_lengths, sensor_lengths, start=None))]
+    /// moved_points: the start may come from an estimator whose force points lie
+    /// elsewhere (the same number of them; its forces and shape are the guess).
+    #[pyo3(signature = (actuator_lengths, sensor_lengths, start=None, moved_points=false))]
     fn estimate(
         &self,
         py: Python<'_>,
         actuator_lengths: &Bound<'_, PyAny>,
         sensor_lengths: &Bound<'_, PyAny>,
         start: Option<Bound<'_, PyEstimate>>,
+        moved_points: bool,
     ) -> PyResult<PyEstimate> {
         guard(|| {
             let ya = measurements("actuator_lengths", actuator_lengths, self.model.actuators.len())?;
@@ -263,7 +284,7 @@ impl PyEstimator {
                     let s = s.get();
                     if s.model.name != self.model.name
                         || s.model.n_dof != self.model.n_dof
-                        || !same_parameters(&s.settings, &self.settings)
+                        || !same_parameters(&s.settings, &self.settings, moved_points)
                     {
                         return Err(PyValueError::new_err(format!(
                             "start: an estimate of model {:?} ({}) cannot start this estimator of model {:?} ({})",
@@ -329,10 +350,33 @@ impl PyEstimator {
         })
     }
 
+    /// A new estimator with the same model and settings and these force points
+    /// (arc lengths, m, shape (k,), k >= 1); ValueError for a point outside the backbone.
+    fn with_force_points(&self, py: Python<'_>, force_points: &Bound<'_, PyAny>) -> PyResult<Self> {
+        guard(|| {
+            let force_points = vector("force_points", force_points, None)?;
+            if force_points.is_empty() {
+                return Err(PyValueError::new_err(
+                    "force_points: expected at least one arc length (m), got shape (0,)",
+                ));
+            }
+            let settings = EstimatorSettings { force_points, ..(*self.settings).clone() };
+            let estimator = Estimator::new(&self.model, settings).map_err(|e| map_error(py, e))?;
+            let settings = Arc::new(estimator.settings().clone());
+            Ok(Self { model: Arc::clone(&self.model), settings, estimator: Mutex::new(estimator) })
+        })
+    }
+
     /// Arc lengths of the force points, m, shape (k,).
     #[getter]
     fn force_points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, &self.settings.force_points)
+    }
+
+    /// First-order optimality required for convergence, posterior standard deviations.
+    #[getter]
+    fn gradient_tolerance(&self) -> f64 {
+        self.settings.gradient_tolerance
     }
 
     /// Sensor length-change standard deviation, m.
