@@ -241,3 +241,42 @@ def test_chi2_survival_function_closed_forms() -> None:
     for x, k in [(3.841459, 1), (5.991465, 2), (7.814728, 3), (18.307038, 10), (27.587112, 17)]:
         assert chi2_sf(x, k) == pytest.approx(0.05, rel=1e-5)
     assert chi2_sf(0.0, 4) == 1.0 and chi2_sf(math.inf, 4) == 0.0 and math.isnan(chi2_sf(1.0, 0))
+
+
+def test_estimator_with_moved_force_points(paper: rdsr.Model) -> None:
+    # The binding pieces the localisation uses: a copy of an estimator at other
+    # points, a warm start across points, and the optimality tolerance.
+    ya, ys = simulate(paper, [(0.25, [0.3, -0.4, 0.5])])
+    est = rdsr.Estimator(paper, [0.2], sensor_sigma=1e-4, gradient_tolerance=1e-6)
+    assert est._core.gradient_tolerance == 1e-6
+    moved = est._core.with_force_points([0.25])
+    np.testing.assert_array_equal(moved.force_points, [0.25])
+    assert moved.sensor_sigma == 1e-4 and moved.gradient_tolerance == 1e-6
+    first = est.estimate(ya, ys)
+    with pytest.raises(ValueError, match=r"start: an estimate of model .*force points \[0.2\]"):
+        moved.estimate(ya, ys, first)
+    e = moved.estimate(ya, ys, first, moved_points=True)
+    assert e.start == "warm" and e.status == "ok"
+    np.testing.assert_allclose(e.forces, [[0.3, -0.4, 0.5]], rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match=r"force_points: expected at least one"):
+        est._core.with_force_points([])
+    with pytest.raises(ValueError, match=r"`force_points`: 0.9 m lies outside"):
+        est._core.with_force_points([0.9])
+    with pytest.raises(ValueError, match=r"gradient_tolerance: must be a finite number > 0, got 0"):
+        rdsr.Estimator(paper, gradient_tolerance=0.0)
+
+
+def test_weighted_rows_match_the_inner_chi2(paper: rdsr.Model) -> None:
+    # The profiled residual is rebuilt from the inner estimate: sensors, actuator
+    # rows and prior rows, the same chi2 the estimator reports.
+    ya, ys = simulate(paper, [(0.26, [0.3, -0.4, 0.5])])
+    rng = np.random.default_rng(11)
+    noisy = ys + rng.normal(scale=5e-4, size=18)
+    est = rdsr.ContactEstimator(
+        paper, [rdsr.Contact(between=(0.2, 0.3))], actuator_sigma=1e-4, force_prior_sigma=5.0
+    )
+    r = est.estimate(ya + rng.normal(scale=1e-4, size=6), noisy)
+    assert r.chi2 == pytest.approx(r.estimate.chi2, rel=1e-9)
+    assert r.n_observations == 18 + 6 + 3
+    assert r.degrees_of_freedom == r.estimate.degrees_of_freedom - 1
+    assert r.n_parameters == r.n_observations - r.degrees_of_freedom

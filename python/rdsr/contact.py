@@ -290,9 +290,11 @@ class ContactEstimator:
             every location is below this, m (default 1e-10).
         optimality_tolerance: ... or when the distance to the minimum of the
             local Gauss-Newton model is below this many standard deviations of
-            the locations (default 1e-6; the inner solves' precision is about
-            1e-7). A refinement where no step lowers the profiled chi-square
-            counts as converged when that distance is below 100 times this.
+            the locations (default 1e-3, as the inner estimates'; that last
+            Gauss-Newton step is then taken if it does not raise the cost). A
+            refinement where no step lowers the profiled chi-square counts as
+            converged when that distance is below 10 times this (the noise floor
+            of the inner solves).
         max_location_iterations: iterations of each refinement (default 40).
         difference_step: the step of the central differences in ``s``, m
             (default 1e-5).
@@ -318,7 +320,7 @@ class ContactEstimator:
         refinements: int = 3,
         ambiguity_chi2: float = 1.0,
         location_tolerance: float = 1e-10,
-        optimality_tolerance: float = 1e-6,
+        optimality_tolerance: float = 1e-3,
         max_location_iterations: int = 40,
         difference_step: float = 1e-5,
         gradient_tolerance: float = 1e-7,
@@ -557,6 +559,17 @@ class ContactEstimator:
             out["optimality"] = optimality
             if optimality < self.optimality_tolerance or np.all(np.abs(d_gn) <= tol):
                 out["converged"] = True
+                # The last Gauss-Newton step is taken when it does not raise the cost
+                # (quadratic convergence for a zero residual: a noise-free contact is
+                # then located to the precision of the inner solves).
+                trial = s.copy()
+                trial[free] = np.clip(s[free] + d_gn, lo[free], hi[free])
+                if not np.array_equal(trial, s):
+                    ev = self._solve(trial, ya, ys, cur.est)
+                    if ev.ok and ev.chi2 <= cur.chi2 * (1 + 1e-12) + 1e-14:
+                        last = self._jacobian(trial, ev, ya, ys)
+                        if last is not None:
+                            out.update(s=trial, eval=ev, jr=last[0], jf=last[1])
                 return out
             accepted = False
             while np.any(radius[free] > tol):
@@ -578,7 +591,7 @@ class ContactEstimator:
             if not accepted:
                 # No step lowers the cost from here: stationary to the precision of
                 # the inner solves if the local model is already nearly at its minimum.
-                if optimality < 100 * self.optimality_tolerance:
+                if optimality < 10 * self.optimality_tolerance:
                     out["converged"] = True
                 else:
                     out["reason"] = f"no step from s = {s} m lowers the profiled chi-square"
@@ -708,7 +721,9 @@ class ContactEstimator:
             raise ConvergenceError(
                 f"solver did not converge: no refinement succeeded: {runs[0].get('reason', '')}"
             )
-        good.sort(key=lambda r: (not r["converged"], r["eval"].chi2))
+        # The lowest chi-square wins; if that refinement did not converge, the
+        # status says so (a converged but worse minimum is not passed off instead).
+        good.sort(key=lambda r: (r["eval"].chi2, not r["converged"]))
         best = good[0]
         return self._result(best, good[1:], "global", grid, chi, failed, t0)
 

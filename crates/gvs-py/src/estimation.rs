@@ -78,14 +78,9 @@ fn force_model_name(m: ForceModel) -> &'static str {
 /// `moved_points`: the force points may lie elsewhere (the same number of them),
 /// for a warm start of a located contact from a nearby location.
 fn same_parameters(a: &EstimatorSettings, b: &EstimatorSettings, moved_points: bool) -> bool {
-    let points = if moved_points {
-        a.force_points.len() == b.force_points.len()
-    } else {
-        a.force_points == b.force_points
-    };
-    points
-        && a.force_model == b.force_model
-        && a.actuator_sigma.is_some() == b.actuator_sigma.is_some()
+    let points =
+        if moved_points { a.force_points.len() == b.force_points.len() } else { a.force_points == b.force_points };
+    points && a.force_model == b.force_model && a.actuator_sigma.is_some() == b.actuator_sigma.is_some()
 }
 
 fn parameter_layout(s: &EstimatorSettings) -> String {
