@@ -290,8 +290,8 @@ class ContactEstimator:
             every location is below this, m (default 1e-10).
         optimality_tolerance: ... or when the distance to the minimum of the
             local Gauss-Newton model is below this many standard deviations of
-            the locations (default 1e-3, as the inner estimates'; that last
-            Gauss-Newton step is then taken if it does not raise the cost). A
+            the locations (default 1e-3, as the inner estimates'; up to 8 more
+            Gauss-Newton steps are then taken while they lower the cost). A
             refinement where no step lowers the profiled chi-square counts as
             converged when that distance is below 10 times this (the noise floor
             of the inner solves).
@@ -559,17 +559,26 @@ class ContactEstimator:
             out["optimality"] = optimality
             if optimality < self.optimality_tolerance or np.all(np.abs(d_gn) <= tol):
                 out["converged"] = True
-                # The last Gauss-Newton step is taken when it does not raise the cost
-                # (quadratic convergence for a zero residual: a noise-free contact is
-                # then located to the precision of the inner solves).
-                trial = s.copy()
-                trial[free] = np.clip(s[free] + d_gn, lo[free], hi[free])
-                if not np.array_equal(trial, s):
+                # Further Gauss-Newton steps while they lower the cost (at most 8):
+                # for a zero residual each squares the error, so a noise-free
+                # contact is located to the precision of the inner solves; for a
+                # noisy one the first step lost in the solves' noise ends it.
+                for _ in range(8):
+                    if np.all(np.abs(d_gn) <= tol):
+                        break
+                    trial = s.copy()
+                    trial[free] = np.clip(s[free] + d_gn, lo[free], hi[free])
+                    if np.array_equal(trial, s):
+                        break
                     ev = self._solve(trial, ya, ys, cur.est)
-                    if ev.ok and ev.chi2 <= cur.chi2 * (1 + 1e-12) + 1e-14:
-                        last = self._jacobian(trial, ev, ya, ys)
-                        if last is not None:
-                            out.update(s=trial, eval=ev, jr=last[0], jf=last[1])
+                    if not (ev.ok and ev.chi2 < cur.chi2):
+                        break
+                    nxt = self._jacobian(trial, ev, ya, ys)
+                    if nxt is None:
+                        break
+                    s, cur = trial, ev
+                    out.update(s=s, eval=cur, jr=nxt[0], jf=nxt[1])
+                    d_gn = -np.linalg.lstsq(nxt[0][:, free], cur.r, rcond=1e-12)[0]
                 return out
             accepted = False
             while np.any(radius[free] > tol):
