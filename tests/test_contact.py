@@ -75,6 +75,13 @@ def test_location_std_is_the_profile_curvature(
         chi.append(e.chi2)
     curvature = (chi[0] - 2 * chi[1] + chi[2]) / h**2  # d2 chi2 / ds2 = 2 / var_s
     assert curvature == pytest.approx(2 / sd**2, rel=0.02)
+    # The force-location covariance is (df*/ds) var_s, df*/ds from fixed-point fits.
+    d = 1e-3
+    f_hi, f_lo = (
+        rdsr.Estimator(paper, [s_true + x], gradient_tolerance=1e-7).estimate(ya, ys).forces[0]
+        for x in (d, -d)
+    )
+    np.testing.assert_allclose(r.covariance[:3, 3], (f_hi - f_lo) / (2 * d) * sd**2, rtol=0.02)
     # The force covariance contains the fixed-point one plus the location's share.
     fixed = np.asarray(r.estimate.force_covariance)
     extra = r.force_covariance - fixed
@@ -280,3 +287,12 @@ def test_weighted_rows_match_the_inner_chi2(paper: rdsr.Model) -> None:
     assert r.n_observations == 18 + 6 + 3
     assert r.degrees_of_freedom == r.estimate.degrees_of_freedom - 1
     assert r.n_parameters == r.n_observations - r.degrees_of_freedom
+
+
+def test_a_contact_in_the_plain_estimator_points_to_contact_estimator(paper: rdsr.Model) -> None:
+    with pytest.raises(
+        ValueError,
+        match=r"force_points\[1\]: Contact\(between=\(0.1, 0.2\)\) .*"
+        r"rdsr.ContactEstimator",
+    ):
+        rdsr.Estimator(paper, ["tip", rdsr.Contact(between=(0.1, 0.2))])

@@ -38,9 +38,18 @@ def _core_model(model: Model | _core.Model) -> _core.Model:
 
 def _arc_lengths(force_points: ForcePoints, length: float) -> list[float]:
     """Resolves ``"tip"`` and checks each point is a finite number (m)."""
-    points = [force_points] if isinstance(force_points, (str, int, float)) else force_points
+    from rdsr.contact import Contact  # here: rdsr.contact imports this module
+
+    points = (
+        [force_points] if isinstance(force_points, (str, int, float, Contact)) else force_points
+    )
     out: list[float] = []
     for i, p in enumerate(points):
+        if isinstance(p, Contact):
+            raise ValueError(
+                f"force_points[{i}]: {p!r} is a force point at an unknown arc length; "
+                "locate it with rdsr.ContactEstimator (docs/contact.md)"
+            )
         if isinstance(p, str):
             if p != "tip":
                 raise ValueError(
