@@ -47,6 +47,12 @@ def counts(statuses: list[str]) -> str:
     return ", ".join(f"{k} {v}" for k, v in sorted(Counter(statuses).items()))
 
 
+def within(errs: list[float], stds: list[float], statuses: list[str], k: float) -> str:
+    """How many "ok" results lie within k of their own standard deviations of the truth."""
+    ok = [abs(e) <= k * d for e, d, st in zip(errs, stds, statuses) if st == "ok"]
+    return f"{sum(ok)}/{len(ok)}"
+
+
 def round_trips(model: rdsr.Model, n: int, rng: np.random.Generator, label: str) -> list[float]:
     length = model.length
     est = rdsr.ContactEstimator(model, [rdsr.Contact(between=(LO, length))], sensor_sigma=5e-4)
@@ -81,9 +87,9 @@ def noise_table(model: rdsr.Model, trials: int, rng: np.random.Generator) -> Non
     )
     print(
         "| noise (mm) | s (m) | RMS s err (mm) | median abs s err (mm) | median std_s (mm) "
-        "| RMS abs f err (N) | median abs f err (N) | statuses |"
+        "| RMS abs f err (N) | median abs f err (N) | ok within 2 / 3 std | statuses |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for sigma in (2e-4, 5e-4, 1e-3):
         est = rdsr.ContactEstimator(model, [rdsr.Contact(between=(LO, length))], sensor_sigma=sigma)
         for s in positions:
@@ -98,7 +104,8 @@ def noise_table(model: rdsr.Model, trials: int, rng: np.random.Generator) -> Non
             print(
                 f"| {sigma * 1e3:.1f} | {s:.3f} | {np.sqrt(np.mean(np.square(es))) * 1e3:.1f} | "
                 f"{np.median(np.abs(es)) * 1e3:.1f} | {np.median(sds) * 1e3:.1f} | "
-                f"{np.sqrt(np.mean(np.square(ef))):.3f} | {np.median(ef):.3f} | {counts(st)} |"
+                f"{np.sqrt(np.mean(np.square(ef))):.3f} | {np.median(ef):.3f} | "
+                f"{within(es, sds, st, 2)} / {within(es, sds, st, 3)} | {counts(st)} |"
             )
 
 
@@ -171,15 +178,29 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer samples")
     ap.add_argument("--seed", type=int, default=12)
     ap.add_argument("--trials", type=int, default=None, help="noisy trials per table cell")
+    ap.add_argument(
+        "--only",
+        choices=["round_trips", "noise", "comparison", "sliding"],
+        default=None,
+        help="run one section (each section draws from its own seeded generator)",
+    )
     args = ap.parse_args()
-    rng = np.random.default_rng(args.seed)
     trials = args.trials or (5 if args.quick else 30)
     paper = rdsr.Model.paper()
-    round_trips(paper, 5 if args.quick else 20, rng, "paper basis")
-    round_trips(rdsr.Model.paper(basis="converged"), 2 if args.quick else 4, rng, "converged basis")
-    noise_table(paper, trials, rng)
-    comparison(paper, rng, 3 if args.quick else 10)
-    sliding(paper, rng)
+
+    def rng(section: int) -> np.random.Generator:
+        return np.random.default_rng([args.seed, section])
+
+    if args.only in (None, "round_trips"):
+        round_trips(paper, 5 if args.quick else 20, rng(1), "paper basis")
+        converged = rdsr.Model.paper(basis="converged")
+        round_trips(converged, 2 if args.quick else 4, rng(2), "converged basis")
+    if args.only in (None, "noise"):
+        noise_table(paper, trials, rng(3))
+    if args.only in (None, "comparison"):
+        comparison(paper, rng(4), 3 if args.quick else 10)
+    if args.only in (None, "sliding"):
+        sliding(paper, rng(5))
 
 
 if __name__ == "__main__":

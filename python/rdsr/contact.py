@@ -625,16 +625,23 @@ class ContactEstimator:
         actuator_lengths: ArrayLike,
         sensor_lengths: ArrayLike,
         start: ContactEstimate | None = None,
+        *,
+        check: bool = True,
     ) -> ContactEstimate:
         """Locates the contacts and estimates forces and shape from one sample.
 
         Args:
             actuator_lengths: measured actuator length changes, m, shape (n_actuators,).
             sensor_lengths: measured sensor length changes, m, shape (n_sensors,).
-            start: an earlier :class:`ContactEstimate` of this estimator: only a
-                local refinement from its locations (``search == "local"``),
-                warm-started from its inner estimate; ``None``: starts over the
+            start: an earlier :class:`ContactEstimate` of this estimator: a local
+                refinement from its locations, warm-started from its inner
+                estimate (``search == "local"``); ``None``: starts over the
                 ranges (``search == "global"``).
+            check: with ``start``: also evaluate the profile on the start grid;
+                if a grid point fits better than the local minimum (the contact
+                jumped, or the start was a wrong minimum), the full search runs
+                instead (``search == "global"``). False: the local refinement
+                only (cheaper; a wrong local minimum then goes unnoticed).
 
         Returns:
             A :class:`ContactEstimate`; check its ``status``.
@@ -681,20 +688,16 @@ class ContactEstimator:
                     "start: expected a ContactEstimate of an estimator with the same force points"
                 )
             run = self._refine(start.locations, start.estimate, ya, ys)
-            if not run["eval"].ok:
-                raise ConvergenceError(f"solver did not converge: {run.get('reason', '')}")
-            return self._result(run, [], "local", np.zeros((0, m)), np.zeros(0), 0, t0)
-        grid = self._grid()
-        evals: list[_Eval] = []
-        prev: Estimate | None = None
-        for row in grid:
-            ev = self._solve(row, ya, ys, prev)
-            if not ev.ok and prev is not None:
-                ev = self._solve_cold(row, ya, ys)
-            evals.append(ev)
-            if ev.ok:
-                prev = ev.est
-        chi = np.array([e.chi2 for e in evals])
+            if not check:
+                if not run["eval"].ok:
+                    raise ConvergenceError(f"solver did not converge: {run.get('reason', '')}")
+                return self._result(run, [], "local", np.zeros((0, m)), np.zeros(0), 0, t0)
+            grid, evals, chi = self._profile_grid(ya, ys, run["eval"].est)
+            failed = int(np.sum(~np.isfinite(chi)))
+            if run["eval"].ok and not np.any(chi < run["eval"].chi2 * (1 - 1e-9) - 1e-12):
+                return self._result(run, [], "local", grid, chi, failed, t0)
+        else:
+            grid, evals, chi = self._profile_grid(ya, ys, None)
         failed = int(np.sum(~np.isfinite(chi)))
         if failed == len(evals):
             raise ConvergenceError(
@@ -735,6 +738,22 @@ class ContactEstimator:
         good.sort(key=lambda r: (r["eval"].chi2, not r["converged"]))
         best = good[0]
         return self._result(best, good[1:], "global", grid, chi, failed, t0)
+
+    def _profile_grid(
+        self, ya: NDArray[np.float64], ys: NDArray[np.float64], first: Estimate | None
+    ) -> tuple[NDArray[np.float64], list[_Eval], NDArray[np.float64]]:
+        """The profiled chi-square on the start grid, each solve warm from the last."""
+        grid = self._grid()
+        evals: list[_Eval] = []
+        prev = first
+        for row in grid:
+            ev = self._solve(row, ya, ys, prev)
+            if not ev.ok and prev is not None:
+                ev = self._solve_cold(row, ya, ys)
+            evals.append(ev)
+            if ev.ok:
+                prev = ev.est
+        return grid, evals, np.array([e.chi2 for e in evals])
 
     def _solve_cold(
         self, s: NDArray[np.float64], ya: NDArray[np.float64], ys: NDArray[np.float64]
@@ -872,19 +891,27 @@ class ContactTracker:
     The first sample (and any after a sample whose local refinement fails or
     ends in a status other than ``"ok"``, ``"ambiguous"``, ``"unobservable"``
     or ``"bound_active"``) runs the full search over the ranges (``search ==
-    "global"``); the others refine the last locations only (``search ==
-    "local"``: other minima are not looked for, so ``"ambiguous"`` is not
-    checked).
+    "global"``); the others refine the last locations (``search == "local"``),
+    and with ``check`` (default) also evaluate the profile on the start grid:
+    a grid point that fits better than the refined location sends the sample
+    to the full search. A local result does not refine other minima, so it is
+    never ``"ambiguous"``.
+
+    Args:
+        estimator: the :class:`ContactEstimator` (ranges and settings).
+        check: the grid check of every local result (``starts`` inner estimates
+            per sample more; False: cheaper, but a wrong local minimum is kept).
     """
 
     _GOOD = ("ok", "ambiguous", "unobservable", "bound_active")
 
-    def __init__(self, estimator: ContactEstimator) -> None:
+    def __init__(self, estimator: ContactEstimator, *, check: bool = True) -> None:
         if not isinstance(estimator, ContactEstimator):
             raise TypeError(
                 f"estimator: expected rdsr.ContactEstimator, got {type(estimator).__name__}"
             )
         self._estimator = estimator
+        self.check = bool(check)
         self._last: ContactEstimate | None = None
 
     def update(self, actuator_lengths: ArrayLike, sensor_lengths: ArrayLike) -> ContactEstimate:
@@ -893,7 +920,9 @@ class ContactTracker:
         result: ContactEstimate | None = None
         if self._last is not None:
             try:
-                result = est.estimate(actuator_lengths, sensor_lengths, start=self._last)
+                result = est.estimate(
+                    actuator_lengths, sensor_lengths, start=self._last, check=self.check
+                )
             except ConvergenceError:
                 result = None
             if result is not None and result.status not in self._GOOD:
