@@ -296,3 +296,18 @@ def test_a_contact_in_the_plain_estimator_points_to_contact_estimator(paper: rds
         r"rdsr.ContactEstimator",
     ):
         rdsr.Estimator(paper, ["tip", rdsr.Contact(between=(0.1, 0.2))])
+
+
+def test_a_jumping_contact_is_found_by_the_grid_check(
+    paper: rdsr.Model, precise: rdsr.ContactEstimator
+) -> None:
+    # From 0.30 m to 0.13 m: refined from the old location alone, the iteration
+    # stops in a local minimum on the connector; the grid check finds the jump.
+    f = [0.5, 0.6, -0.4]
+    prev = precise.estimate(*simulate(paper, [(0.30, f)]))
+    ya, ys = simulate(paper, [(0.13, f)])
+    stuck = precise.estimate(ya, ys, start=prev, check=False)
+    assert stuck.search == "local" and abs(stuck.locations[0] - 0.13) > 0.03 and stuck.chi2 > 10
+    found = precise.estimate(ya, ys, start=prev)
+    assert found.search == "global" and found.status == "ok"
+    assert abs(found.locations[0] - 0.13) < 1e-6
