@@ -31,10 +31,11 @@ def contact(paper: rdsr.Model) -> rdsr.ContactEstimator:
 
 @pytest.fixture(scope="module")
 def precise(paper: rdsr.Model) -> rdsr.ContactEstimator:
-    # Noise-free data judged at a small sensor sigma: the statuses then reflect a
-    # precise sensor (at 0.5 mm a 1 N contact is only located to a few cm).
+    # Noise-free data judged at a 2 um sensor sigma: the statuses then test the
+    # search, not the sensors (at 0.5 mm a 1 N contact is located to a few cm,
+    # and the rigid connector at 0.16..0.178 m is almost as good a fit nearby).
     return rdsr.ContactEstimator(
-        paper, [rdsr.Contact(between=(0.10, paper.length))], sensor_sigma=2e-5
+        paper, [rdsr.Contact(between=(0.10, paper.length))], sensor_sigma=2e-6
     )
 
 
@@ -112,7 +113,7 @@ def test_noisy_estimates_scatter_as_their_std(paper: rdsr.Model) -> None:
 def test_fixed_and_located_points_together(paper: rdsr.Model) -> None:
     ya, ys = simulate(paper, [(0.2, [0.0, 0.6, 0.4]), (paper.length, [0.3, 0.0, -0.4])])
     est = rdsr.ContactEstimator(
-        paper, [rdsr.Contact(between=(0.12, 0.25)), "tip"], sensor_sigma=5e-5
+        paper, [rdsr.Contact(between=(0.12, 0.25)), "tip"], sensor_sigma=2e-6
     )
     r = est.estimate(ya, ys)
     assert r.status == "ok", r.reason
@@ -124,12 +125,12 @@ def test_fixed_and_located_points_together(paper: rdsr.Model) -> None:
 
 def test_a_contact_outside_the_range_is_at_boundary_not_ok(paper: rdsr.Model) -> None:
     ya, ys = simulate(paper, [(0.30, [0.5, 0.5, 0.0])])
-    est = rdsr.ContactEstimator(paper, [rdsr.Contact(between=(0.12, 0.22))], misfit_p_value=0.0)
+    c = [rdsr.Contact(between=(0.12, 0.22))]
+    est = rdsr.ContactEstimator(paper, c, sensor_sigma=5e-5, misfit_p_value=0.0)
     r = est.estimate(ya, ys)
     assert r.status == "at_boundary", r
     assert r.locations[0] == 0.22 and "range end" in r.reason
-    # At 0.05 mm with the misfit test on (the default) the bad fit is reported first.
-    c = [rdsr.Contact(between=(0.12, 0.22))]
+    # With the misfit test on (the default) the bad fit is reported first.
     r = rdsr.ContactEstimator(paper, c, sensor_sigma=5e-5).estimate(ya, ys)
     assert r.status == "misfit" and r.p_value < 1e-6
 

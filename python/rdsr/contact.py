@@ -125,8 +125,9 @@ class ContactEstimate:
             inner estimate at the final point failed; see ``reason``),
             ``"misfit"`` (chi-square p-value below the estimator's
             ``misfit_p_value``: the hypothesis does not explain the data),
-            ``"ambiguous"`` (another, distinct minimum
-            fits within ``ambiguity_chi2``; see ``alternatives``),
+            ``"ambiguous"`` (a location more than 2 standard deviations away
+            fits within ``ambiguity_chi2``: another minimum, see
+            ``alternatives``, or a start of the grid),
             ``"at_boundary"`` (a located point sits on its range end with the
             profile still falling outwards: the best location may lie outside the
             range), ``"search_incomplete"`` (some starts failed), and the inner
@@ -270,6 +271,18 @@ class _Eval:
     def ok(self) -> bool:
         return self.est is not None and self.est.converged and math.isfinite(self.chi2)
 
+    @property
+    def grid_chi2(self) -> float:
+        """The profile value for the start grid: the converged chi2, or for a gross
+        misfit (the inner estimator does not iterate on one) its finite chi2, an
+        upper bound of the profile there; inf for a failed solve."""
+        if self.ok:
+            return self.chi2
+        if self.est is not None and self.est.status == "misfit" and self.r.size:
+            bound = float(self.r @ self.r)
+            return bound if math.isfinite(bound) else math.inf
+        return math.inf
+
 
 class ContactEstimator:
     """Estimates forces, shape and the arc lengths of contacts from measured lengths.
@@ -284,8 +297,11 @@ class ContactEstimator:
             the grid's local minima, then its next best points, are refined,
             ``refinements`` of them, and the best result kept.
         refinements: how many starts are refined (default 3).
-        ambiguity_chi2: another distinct minimum whose chi-square is within this
-            of the best makes the result ``"ambiguous"`` (default 1.0).
+        ambiguity_chi2: a location more than 2 standard deviations from the
+            located one (another refined minimum or a grid start) whose profiled
+            chi-square is within this of the minimum's makes the result
+            ``"ambiguous"`` (default 4.0: about the 95 % profile-likelihood
+            region, which the linearised std puts within 2 std).
         location_tolerance: the iteration stops when the Gauss-Newton step of
             every location is below this, m (default 1e-10).
         optimality_tolerance: ... or when the distance to the minimum of the
@@ -318,7 +334,7 @@ class ContactEstimator:
         *,
         starts: int | None = None,
         refinements: int = 3,
-        ambiguity_chi2: float = 1.0,
+        ambiguity_chi2: float = 4.0,
         location_tolerance: float = 1e-10,
         optimality_tolerance: float = 1e-3,
         max_location_iterations: int = 40,
@@ -753,7 +769,7 @@ class ContactEstimator:
             evals.append(ev)
             if ev.ok:
                 prev = ev.est
-        return grid, evals, np.array([e.chi2 for e in evals])
+        return grid, evals, np.array([e.grid_chi2 for e in evals])
 
     def _solve_cold(
         self, s: NDArray[np.float64], ya: NDArray[np.float64], ys: NDArray[np.float64]
@@ -820,6 +836,19 @@ class ContactEstimator:
             if any(np.all(np.abs(so - a) <= 1e-5) for a, _ in alternatives):
                 continue
             alternatives.append((so, float(o["eval"].chi2)))
+        # A location more than 2 std away (a refined minimum or a grid start) that
+        # fits within ambiguity_chi2: the profile is not the quadratic its std
+        # describes, and the data allow a location elsewhere.
+        rival: tuple[NDArray[np.float64], float, str] | None = None
+        if m:
+            sd_l = loc_std[self._located]
+            cands = [(a, c, "another minimum") for a, c in alternatives]
+            cands += [(g, float(c), "a start") for g, c in zip(grid, chi) if np.isfinite(c)]
+            for pt, c, what in sorted(cands, key=lambda t: t[1]):
+                far = np.any(np.abs(np.asarray(pt) - s) > 2 * sd_l + 1e-5)
+                if c - chi2 < self.ambiguity_chi2 and far:
+                    rival = (np.asarray(pt), c, what)
+                    break
         status = "ok"
         wide = m > 0 and bool(np.any(loc_std[self._located] > 0.5 * (self._hi - self._lo)))
         if m and (status_flat or wide):
@@ -837,11 +866,12 @@ class ContactEstimator:
                 f"chi2 = {chi2:.4g} at {dof} degrees of freedom (p = {p:.3g} < misfit_p_value = "
                 f"{self._inner._core.misfit_p_value:g}): the hypothesis does not explain the data"
             )
-        elif alternatives and alternatives[0][1] - chi2 < self.ambiguity_chi2:
+        elif rival is not None:
             status = "ambiguous"
             reason = (
-                f"another minimum at {alternatives[0][0]} m fits within ambiguity_chi2 = "
-                f"{self.ambiguity_chi2} (chi2 {alternatives[0][1]:.4g} against {chi2:.4g})"
+                f"the profiled chi-square at {rival[0]} m ({rival[1]:.4g}, {rival[2]}) is within "
+                f"ambiguity_chi2 = {self.ambiguity_chi2} of the minimum's {chi2:.4g} although more "
+                "than 2 standard deviations away: the data allow a location elsewhere"
             )
         elif m and bool(np.any(run.get("active", np.zeros(m, bool)))):
             status = "at_boundary"
@@ -894,8 +924,9 @@ class ContactTracker:
     "global"``); the others refine the last locations (``search == "local"``),
     and with ``check`` (default) also evaluate the profile on the start grid:
     a grid point that fits better than the refined location sends the sample
-    to the full search. A local result does not refine other minima, so it is
-    never ``"ambiguous"``.
+    to the full search, and a grid point that fits nearly as well far away
+    makes it ``"ambiguous"`` (as in the full search; other minima are not
+    refined). With ``check=False`` neither is looked at.
 
     Args:
         estimator: the :class:`ContactEstimator` (ranges and settings).
