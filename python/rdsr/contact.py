@@ -35,6 +35,7 @@ from typing import Any, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rdsr import _core
 from rdsr._core import ConvergenceError, Estimate
 from rdsr.estimation import Estimator
 from rdsr.model import ArcLength, Model
@@ -474,23 +475,38 @@ class ContactEstimator:
         hit = self._cache.get(key)
         if hit is not None:
             return hit
-        self._evaluations += 1
         pts = self._all_points(np.asarray(s, dtype=float))
         core = self._inner._core.with_force_points(pts)
+        ev = self._run(core, pts, ya, ys, start)
+        if not ev.ok and start is not None:
+            # A warm start from elsewhere can fail where a cold one succeeds (the
+            # observability check at the start, an unstable branch): retry cold.
+            cold = self._run(core, pts, ya, ys, None)
+            if cold.ok or ev.est is None:
+                ev = cold
+        self._cache[key] = ev
+        return ev
+
+    def _run(
+        self,
+        core: _core.Estimator,
+        pts: NDArray[np.float64],
+        ya: NDArray[np.float64],
+        ys: NDArray[np.float64],
+        start: Estimate | None,
+    ) -> _Eval:
+        self._evaluations += 1
         try:
             e = core.estimate(ya, ys, start, moved_points=start is not None)
         except ConvergenceError as err:
-            ev = _Eval(pts, None, np.zeros(0), math.inf, f"inner estimate at {pts} m: {err}")
+            return _Eval(pts, None, np.zeros(0), math.inf, f"inner estimate at {pts} m: {err}")
         except ValueError as err:
             if not _is_inner_failure(err):
                 raise
-            ev = _Eval(pts, None, np.zeros(0), math.inf, f"inner estimate at {pts} m: {err}")
-        else:
-            r = self._residual(e)
-            chi2 = float(r @ r) if e.converged else math.inf
-            ev = _Eval(pts, e, r, chi2, "" if e.converged else "inner estimate not converged")
-        self._cache[key] = ev
-        return ev
+            return _Eval(pts, None, np.zeros(0), math.inf, f"inner estimate at {pts} m: {err}")
+        r = self._residual(e)
+        chi2 = float(r @ r) if e.converged else math.inf
+        return _Eval(pts, e, r, chi2, "" if e.converged else "inner estimate not converged")
 
     def _jacobian(
         self,
@@ -764,18 +780,10 @@ class ContactEstimator:
         prev = first
         for row in grid:
             ev = self._solve(row, ya, ys, prev)
-            if not ev.ok and prev is not None:
-                ev = self._solve_cold(row, ya, ys)
             evals.append(ev)
             if ev.ok:
                 prev = ev.est
         return grid, evals, np.array([e.grid_chi2 for e in evals])
-
-    def _solve_cold(
-        self, s: NDArray[np.float64], ya: NDArray[np.float64], ys: NDArray[np.float64]
-    ) -> _Eval:
-        self._cache.pop(tuple(float(v) for v in s), None)
-        return self._solve(s, ya, ys, None)
 
     def _result(
         self,
