@@ -6,8 +6,9 @@ and the shape: the located arc lengths are the minimisers of the *profiled*
 chi-square ``chi2(s) = min over forces and shape of chi2``, whose every value
 is an exact estimate of :class:`rdsr.Estimator` at fixed points. The outer
 problem in ``s`` (one coordinate per contact, boxed by its range) is solved by
-a projected Levenberg-Marquardt iteration on the profiled weighted residual
-vector ``r*(s)`` (variable projection) from several starts over the ranges.
+a projected Gauss-Newton iteration with a trust region on the profiled
+weighted residual vector ``r*(s)`` (variable projection) from several starts
+over the ranges.
 
 Its derivative ``dr*/ds`` is taken by central differences of inner estimates
 (warm-started from the centre one). It only steers the iteration and gives the
@@ -307,7 +308,7 @@ class ContactEstimator:
             every location is below this, m (default 1e-10).
         optimality_tolerance: ... or when the distance to the minimum of the
             local Gauss-Newton model is below this many standard deviations of
-            the locations (default 1e-3, as the inner estimates'; up to 8 more
+            the locations (default 1e-3, as rdsr.Estimator's; up to 8 more
             Gauss-Newton steps are then taken while they lower the cost). A
             refinement where no step lowers the profiled chi-square counts as
             converged when that distance is below 10 times this (the noise floor
@@ -555,7 +556,7 @@ class ContactEstimator:
         ya: NDArray[np.float64],
         ys: NDArray[np.float64],
     ) -> dict[str, Any]:
-        """Projected Levenberg-Marquardt on the profiled residual from ``s0``."""
+        """Projected Gauss-Newton with a trust region on the profiled residual from ``s0``."""
         lo, hi = self._lo, self._hi
         s = np.clip(s0, lo, hi)
         cur = self._solve(s, ya, ys, start)
