@@ -312,3 +312,17 @@ def test_a_jumping_contact_is_found_by_the_grid_check(
     found = precise.estimate(ya, ys, start=prev)
     assert found.search == "global" and found.status == "ok"
     assert abs(found.locations[0] - 0.13) < 1e-6
+
+
+def test_two_contacts_noise_free_round_trip(paper: rdsr.Model) -> None:
+    loads = [(0.14, [0.0, 0.8, 0.3]), (0.29, [-0.5, 0.0, 0.6])]
+    ya, ys = simulate(paper, loads)
+    c = [rdsr.Contact(between=(0.10, 0.21)), rdsr.Contact(between=(0.21, paper.length))]
+    r = rdsr.ContactEstimator(paper, c, sensor_sigma=2e-6).estimate(ya, ys)
+    np.testing.assert_allclose(r.locations, [0.14, 0.29], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(r.forces, [f for _, f in loads], rtol=0, atol=1e-6)
+    assert r.starts == 16 and r.covariance.shape == (8, 8)
+    # Some grid pairs fit only as unstable shapes (inner estimates refuse them): the
+    # status says the search was incomplete instead of "ok".
+    assert r.status in ("ok", "search_incomplete"), r.reason
+    assert (r.status == "search_incomplete") == (r.failed_starts > 0)
