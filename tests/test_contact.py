@@ -326,3 +326,23 @@ def test_two_contacts_noise_free_round_trip(paper: rdsr.Model) -> None:
     # status says the search was incomplete instead of "ok".
     assert r.status in ("ok", "search_incomplete"), r.reason
     assert (r.status == "search_incomplete") == (r.failed_starts > 0)
+
+
+def test_locate_contact_command(paper: rdsr.Model, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from rdsr.cli import main
+
+    _, ys = simulate(paper, [(0.24, [1.2, -1.0, 1.2])])
+    base = ["locate-contact", "--rod-lengths", ",".join(map(str, S1))]
+    sensors = "--sensor-lengths=" + ",".join(repr(float(v)) for v in ys)
+    assert main([*base, sensors, "--sensor-sigma", "2e-4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)["contact"]
+    assert out["status"] == "ok" and abs(out["force_points_m"][0] - 0.24) < 1e-6
+    np.testing.assert_allclose(out["forces_n"], [[1.2, -1.0, 1.2]], atol=1e-6)
+    assert main([*base, sensors, "--between", "0.3,0.2"]) == 2
+    assert "--between[0]: Contact.between: expected lo < hi" in capsys.readouterr().err
+    assert main([*base, sensors, "--between", "0.1,0.2", "--between", "0.15,0.3"]) == 2
+    assert "--between[1]: Contact.between = (0.15, 0.3) m overlaps --between[0]" in (
+        capsys.readouterr().err
+    )

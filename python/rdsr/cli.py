@@ -272,13 +272,20 @@ def _basis_study(args: argparse.Namespace) -> int:
     if args.workers > 1:
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
             study = basis_study.run(
-                text, candidates, reference, executor=pool,
-                tip_tolerance=args.tip_tol, sensor_tolerance=args.sensor_tol,
+                text,
+                candidates,
+                reference,
+                executor=pool,
+                tip_tolerance=args.tip_tol,
+                sensor_tolerance=args.sensor_tol,
             )
     else:
         study = basis_study.run(
-            text, candidates, reference,
-            tip_tolerance=args.tip_tol, sensor_tolerance=args.sensor_tol,
+            text,
+            candidates,
+            reference,
+            tip_tolerance=args.tip_tol,
+            sensor_tolerance=args.sensor_tol,
         )
     print(study.table())
     print(f"({time.perf_counter() - t0:.1f} s)")
@@ -879,22 +886,54 @@ def build_parser() -> argparse.ArgumentParser:
     bst.add_argument(
         "robot", nargs="?", type=_input_file, help="robot file (TOML); default: the paper robot"
     )
-    bst.add_argument("--orders", type=_orders, default=[2, 3, 4, 5, 6, 7, 8], metavar="2,3,...",
-                     help="orders of the all-six-strain candidates (default 2..8)")
-    bst.add_argument("--intervals", type=_orders, default=[8, 16, 32], metavar="8,16,...",
-                     help="Magnus intervals of the candidates (default 8,16,32)")
-    bst.add_argument("--reference-order", type=_integer(0), default=10, metavar="N",
-                     help="order of the all-six-strain reference (default 10)")
-    bst.add_argument("--reference-intervals", type=_integer(1), default=64, metavar="N",
-                     help="intervals of the reference (default 64)")
-    bst.add_argument("--tip-tol", type=_positive, default=1e-6, metavar="M",
-                     help="tip tolerance of 'converged', m (default 1e-6)")
-    bst.add_argument("--sensor-tol", type=_positive, default=1e-6, metavar="M",
-                     help="sensor-length tolerance of 'converged', m (default 1e-6)")
-    bst.add_argument("--workers", type=_integer(1), default=1, metavar="N",
-                     help="worker processes (default 1)")
-    bst.add_argument("--json", type=_output_file(".json"), metavar="FILE",
-                     help="also write the table as JSON")
+    bst.add_argument(
+        "--orders",
+        type=_orders,
+        default=[2, 3, 4, 5, 6, 7, 8],
+        metavar="2,3,...",
+        help="orders of the all-six-strain candidates (default 2..8)",
+    )
+    bst.add_argument(
+        "--intervals",
+        type=_orders,
+        default=[8, 16, 32],
+        metavar="8,16,...",
+        help="Magnus intervals of the candidates (default 8,16,32)",
+    )
+    bst.add_argument(
+        "--reference-order",
+        type=_integer(0),
+        default=10,
+        metavar="N",
+        help="order of the all-six-strain reference (default 10)",
+    )
+    bst.add_argument(
+        "--reference-intervals",
+        type=_integer(1),
+        default=64,
+        metavar="N",
+        help="intervals of the reference (default 64)",
+    )
+    bst.add_argument(
+        "--tip-tol",
+        type=_positive,
+        default=1e-6,
+        metavar="M",
+        help="tip tolerance of 'converged', m (default 1e-6)",
+    )
+    bst.add_argument(
+        "--sensor-tol",
+        type=_positive,
+        default=1e-6,
+        metavar="M",
+        help="sensor-length tolerance of 'converged', m (default 1e-6)",
+    )
+    bst.add_argument(
+        "--workers", type=_integer(1), default=1, metavar="N", help="worker processes (default 1)"
+    )
+    bst.add_argument(
+        "--json", type=_output_file(".json"), metavar="FILE", help="also write the table as JSON"
+    )
     _add_force(bst)
     bst.set_defaults(func=_basis_study)
     conf = sub.add_parser("configurations", help="solve the paper's configurations S1..S7")
@@ -1053,6 +1092,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_quiet(rep)
     rep.set_defaults(func=_reproduce)
     _add_view(sub)
+    from rdsr.contact_cli import add_parser as _add_locate_contact
+
+    _add_locate_contact(sub)
     return parser
 
 
