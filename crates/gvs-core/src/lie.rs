@@ -521,4 +521,68 @@ mod tests {
         let dd = Matrix4::from_fn(|i, j| gv.matrix()[(i, j)].eps[0]);
         assert!((dd - fd).abs().max() < 1e-8);
     }
+
+    /// `1 / n!` in floating point.
+    fn inv_factorial(n: usize) -> f64 {
+        (1..=n).fold(1.0, |acc, k| acc / k as f64)
+    }
+
+    /// `(-1)^k`.
+    fn sign(k: usize) -> f64 {
+        if k % 2 == 0 {
+            1.0
+        } else {
+            -1.0
+        }
+    }
+
+    /// Coefficient of `t^(2k)` in `cos t`, and of `t^(2k+1)` in `sin t`.
+    fn cos_c(k: usize) -> f64 {
+        sign(k) * inv_factorial(2 * k)
+    }
+    fn sin_c(k: usize) -> f64 {
+        sign(k) * inv_factorial(2 * k + 1)
+    }
+
+    fn assert_table(name: &str, table: &[f64; 11], want: impl Fn(usize) -> f64) {
+        for (j, &got) in table.iter().enumerate() {
+            let w = want(j);
+            // relative to the coefficient itself (an exact 0 within 1e-30)
+            assert!((got - w).abs() <= 4e-16 * w.abs() + 1e-30, "{name}[{j}] = {got:e}, its series gives {w:e}");
+        }
+    }
+
+    /// Every Taylor coefficient table against the series of its closed form, derived
+    /// here from the series of sin and cos (not from the tables): a digit or sign
+    /// changed in any coefficient fails, also where its term is too small to show
+    /// in the functions' values.
+    #[test]
+    fn taylor_tables_match_the_series_of_their_closed_forms() {
+        assert_table("SINC", &SINC, |j| sin_c(j)); // sin t / t
+        assert_table("COSC", &COSC, |j| -cos_c(j + 1)); // (1 - cos t) / t^2
+        assert_table("SINC3", &SINC3, |j| -sin_c(j + 1)); // (t - sin t) / t^3
+                                                          // a1 = (4 - 4 cos t - t sin t) / (2 t^2): the t^(2k) coefficient of the
+                                                          // numerator is -4 cos_k - sin_(k-1) for k >= 1 (the constant cancels).
+        let even = |k: usize, a: f64| -a * cos_c(k) - sin_c(k - 1);
+        assert_table("TA1", &TA1, |j| even(j + 1, 4.0) / 2.0);
+        // a3 = (2 - 2 cos t - t sin t) / (2 t^4)
+        assert_table("TA3", &TA3, |j| even(j + 2, 2.0) / 2.0);
+        // a2 = (4 t - 5 sin t + t cos t) / (2 t^3): the t^(2k+1) coefficient of the
+        // numerator is -5 sin_k + cos_k for k >= 1.
+        let odd = |k: usize, b: f64| -b * sin_c(k) + cos_c(k);
+        assert_table("TA2", &TA2, |j| odd(j + 1, 5.0) / 2.0);
+        // a4 = (2 t - 3 sin t + t cos t) / (2 t^5)
+        assert_table("TA4", &TA4, |j| odd(j + 2, 3.0) / 2.0);
+        // The orders below each denominator cancel (the closed forms are finite at 0):
+        // a1: t^0; a2: t^1; a3: t^0 and t^2; a4: t^1 and t^3.
+        let low = [
+            4.0 - 4.0 * cos_c(0),
+            4.0 - 5.0 * sin_c(0) + cos_c(0),
+            2.0 - 2.0 * cos_c(0),
+            even(1, 2.0),
+            2.0 - 3.0 * sin_c(0) + cos_c(0),
+            odd(1, 3.0),
+        ];
+        assert!(low.iter().all(|v| v.abs() < 1e-15), "{low:?}");
+    }
 }

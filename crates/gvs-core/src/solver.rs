@@ -27,7 +27,7 @@ use crate::error::{ConvergenceFailure, Error, Result};
 use crate::kinematics::PointLoad;
 use crate::lengths::{add_gradient_with, length_change, length_change_with};
 use crate::lie::Se3;
-use crate::model::{Control, Model};
+use crate::model::Model;
 use crate::stability::projected_stiffness;
 use crate::statics::{equilibrium_residual, tangent_stiffness};
 use crate::workspace::Workspace;
@@ -857,11 +857,6 @@ pub fn sensor_lengths(model: &Model, q: &[f64], out: &mut [f64]) {
     for (k, s) in model.sensors.iter().enumerate() {
         out[k] = length_change(model, &s.path, q);
     }
-}
-
-/// Whether actuator `k` is length-controlled.
-pub fn is_length_controlled(model: &Model, k: usize) -> bool {
-    model.actuators[k].control == Control::Length
 }
 
 /// Evaluates the full residual at the current `ws.z` (into `ws.residual`) and,

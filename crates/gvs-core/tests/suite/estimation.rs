@@ -355,3 +355,39 @@ fn forget_makes_a_used_estimator_answer_as_a_new_one() {
         assert_eq!(again.jacobian_fresh, fresh.jacobian_fresh);
     }
 }
+
+/// The reported cost is `1/2 |W r|^2` recomputed here from the reported parts:
+/// sensor residuals over `sensor_sigma`, actuator length errors over
+/// `actuator_sigma` and forces over `force_prior_sigma`, on a sample whose rod
+/// lengths are several sigma off (so that every weighted row is far from zero and a
+/// wrong weighting of any of them shows), and `chi2 = 2 cost`.
+#[test]
+fn cost_is_the_weighted_sum_of_squares_of_its_parts() {
+    let model = model();
+    let tip = model.length;
+    let f = Vector3::new(0.6, -0.4, 0.9);
+    let sol = simulate(&model, &S6, &[(tip, f)]);
+    let (sa, ss, sf) = (5e-5, 2e-5, 2.0);
+    let offsets = [20.0 * sa, -15.0 * sa, 12.0 * sa, -25.0 * sa, 18.0 * sa, -10.0 * sa];
+    let ya: Vec<f64> = sol.actuator_lengths.iter().zip(offsets).map(|(y, d)| y + d).collect();
+    let mut ys = sol.sensor_lengths.clone();
+    ys.iter_mut().enumerate().for_each(|(i, y)| *y += 1.5 * ss * ((i % 5) as f64 - 2.0));
+    let mut est = estimator(&model, &[tip], |s| {
+        s.sensor_sigma = ss;
+        s.actuator_sigma = Some(sa);
+        s.force_prior_sigma = Some(sf);
+    });
+    let e = est.estimate(&ya, &ys, None).unwrap();
+    let sensors: f64 = e.sensor_residuals.iter().map(|r| (r / ss).powi(2)).sum();
+    let rods: f64 = e.actuator_length_errors.iter().map(|d| (d / sa).powi(2)).sum();
+    let prior: f64 = e.forces.iter().map(|f| (f / sf).norm_squared()).sum();
+    // every part carries weight, and some rod errors are larger than their sigma
+    assert!(rods > 4.0 && sensors > 1.0 && prior > 0.1, "{rods} {sensors} {prior}");
+    assert!(e.actuator_length_errors.iter().any(|d| d.abs() > 2.0 * sa), "{:?}", e.actuator_length_errors);
+    let cost = 0.5 * (sensors + rods + prior);
+    assert!((e.cost - cost).abs() <= 1e-12 * cost, "cost {} vs {cost}", e.cost);
+    assert!((e.chi2 - 2.0 * e.cost).abs() <= 1e-12 * e.chi2);
+    for (k, nr) in e.normalized_residuals.iter().enumerate() {
+        assert!((nr - e.sensor_residuals[k] / ss).abs() <= 1e-12 * nr.abs().max(1.0));
+    }
+}
