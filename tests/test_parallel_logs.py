@@ -168,7 +168,7 @@ def test_ctrl_c_keeps_every_running_logs_rows(tmp_path: Path) -> None:
     model = rdsr.Model.paper()
     data, _ = synthetic_log(model, 12)
     big = []
-    for name in ("x", "y"):
+    for name in ("x", "y", "z"):  # two workers: z waits in the queue
         p = tmp_path / f"{name}.csv"
         logs.write_csv(p, _tiled(data, 40_000))
         big.append(p)
@@ -198,7 +198,7 @@ def test_ctrl_c_keeps_every_running_logs_rows(tmp_path: Path) -> None:
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
         temps = [p for p in out_dir.glob(".*.tmp") if p.stat().st_size > 2000]
-        if len(temps) == 2:  # both workers are writing
+        if len(temps) == 2:  # both workers are writing (z is not started)
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the run ended before it could be interrupted"
@@ -207,7 +207,10 @@ def test_ctrl_c_keeps_every_running_logs_rows(tmp_path: Path) -> None:
     assert proc.returncode == 130, stderr
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rdsr: interrupted;"), stderr
-    assert "0 of 2 logs complete, 2 partial" in lines[0] and "Traceback" not in stderr
+    assert "0 of 3 logs complete, 2 partial" in lines[0] and "Traceback" not in stderr
+    assert lines[0].endswith("1 not started")
+    queued = big.pop()  # the two running logs kept partial outputs, the queued one nothing
+    assert not list(out_dir.glob(f"{queued.stem}.*")), list(out_dir.iterdir())
     kept = 0
     for p in big:
         partial = out_dir / f"{p.stem}.estimate.partial.csv"
@@ -215,7 +218,10 @@ def test_ctrl_c_keeps_every_running_logs_rows(tmp_path: Path) -> None:
         assert meta["rdsr"]["complete"] is False
         rows = meta["rdsr"]["rows"]
         assert 20 <= rows < 40_000
-        assert len(partial.read_text().splitlines()) == rows + 1  # header + rows
+        pd = pytest.importorskip("pandas")
+        kept_rows = pd.read_csv(partial)
+        assert len(kept_rows) == rows, partial.read_text()[:3000]
+        assert (kept_rows["status"] == "ok").all()
         assert not (out_dir / f"{p.stem}.estimate.csv").exists()
         kept += rows
     assert f"({kept} rows kept" in lines[0]

@@ -347,6 +347,7 @@ def estimate_log(
     start_time: float | None = None,
     foxglove: bool = True,
     force_scale: float = 0.02,
+    stop: Callable[[], bool] | None = None,
 ) -> BatchSummary:
     """Estimates every row of a log and writes one output row per input row.
 
@@ -374,6 +375,9 @@ def estimate_log(
         foxglove: in MCAP output, also the ``foxglove.SceneUpdate`` and
             ``foxglove.FrameTransforms`` channels.
         force_scale: their force arrows' length per newton, m/N.
+        stop: asked before every row; ``True`` stops the run as Ctrl-C does (the rows
+            so far kept in the partial output, :class:`EstimateInterrupted`). A worker
+            process sets it from its SIGINT handler (:mod:`rdsr.parallel_logs`).
 
     Returns:
         The :class:`BatchSummary`.
@@ -458,6 +462,8 @@ def estimate_log(
             truth = _truth(chunk, labels)
             flags = chunk.reading_flags
             for i in range(len(chunk)):
+                if stop is not None and stop():
+                    raise KeyboardInterrupt
                 e = None
                 values = dict.fromkeys(fields, math.nan)
                 values["converged"] = 0.0

@@ -115,30 +115,41 @@ def _label(log: LogSource) -> str:
     return repr(log) if callable(log) else os.fspath(log)
 
 
-# SIGINT in a worker: raise KeyboardInterrupt once, and only while a log is being
-# estimated (estimate_log then keeps its partial output; a second SIGINT, from the
-# terminal and from the parent, must not interrupt that); an idle worker ignores it,
-# so that the pool's own queue reads are not interrupted and nothing prints a
-# traceback.
-_worker = {"in_task": False, "interrupted": False}
+# SIGINT in a worker only sets a flag, and only while a log is being estimated;
+# estimate_log asks for it before every row and stops there as on Ctrl-C (keeping its
+# partial output). No exception is raised asynchronously, wherever the worker is (in
+# the pool's queue reads, in the extension, in a file write), so nothing is lost or
+# printed, and a second SIGINT (from the terminal and from the parent) is harmless.
+_worker: dict[str, Any] = {"in_task": False, "stop": False, "stopping": None}
+
+
+class _NotStarted(Exception):
+    """A log a worker took from the queue after Ctrl-C: not estimated, nothing written."""
 
 
 def _on_sigint(signum: int, frame: object) -> None:
-    if _worker["in_task"] and not _worker["interrupted"]:
-        _worker["interrupted"] = True
-        raise KeyboardInterrupt
+    if _worker["in_task"]:
+        _worker["stop"] = True
 
 
-def _init_worker() -> None:
+def _stop_requested() -> bool:
+    stopping = _worker["stopping"]
+    return bool(_worker["stop"] or (stopping is not None and stopping.is_set()))
+
+
+def _init_worker(stopping: Any) -> None:
+    _worker["stopping"] = stopping  # set by the parent on Ctrl-C
     signal.signal(signal.SIGINT, _on_sigint)
 
 
 def _estimate_one(model: Model, log: LogSource, out: str, options: dict[str, Any]) -> BatchSummary:
-    _worker["interrupted"] = False
+    if _stop_requested():
+        raise _NotStarted(out)
+    _worker["stop"] = False
     _worker["in_task"] = True
     try:
         source = log() if callable(log) else log
-        return estimate_log(model, source, out, **options)
+        return estimate_log(model, source, out, stop=_stop_requested, **options)
     finally:
         _worker["in_task"] = False
 
@@ -197,8 +208,9 @@ def estimate_logs(
                 f"outs: logs {_label(logs[j])} and {_label(logs[i])} would both be written "
                 f"to {os.fspath(outs[i])}"
             )
-    if "progress" in options:
-        raise ValueError("progress: not available for several logs; use on_done")
+    for name in ("progress", "stop"):
+        if name in options:
+            raise ValueError(f"{name}: not available for several logs; use on_done")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise ValueError(f"jobs: expected an integer >= 1, got {jobs!r}")
     n_jobs = min(len(logs), default_jobs() if jobs is None else jobs)
@@ -229,11 +241,11 @@ def estimate_logs(
         return results
 
     own = executor is None
+    # spawn, not fork: the parent may hold rayon's worker threads (Model.solve_many)
+    context = multiprocessing.get_context("spawn")
+    stopping = context.Event() if own else None
     pool: Executor = executor or ProcessPoolExecutor(
-        max_workers=n_jobs,
-        # spawn, not fork: the parent may hold rayon's worker threads (Model.solve_many)
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=_init_worker,
+        max_workers=n_jobs, mp_context=context, initializer=_init_worker, initargs=(stopping,)
     )
     futures: list[Future[BatchSummary]] = []
     out: list[LogResult | None] = [None] * len(logs)
@@ -253,6 +265,8 @@ def estimate_logs(
             raise
         # Each running log writes its partial output and returns EstimateInterrupted
         # (the workers share the terminal's SIGINT; it is forwarded as well).
+        if stopping is not None:
+            stopping.set()  # logs already queued to a worker are not started
         for f in futures:
             f.cancel()
         if isinstance(pool, ProcessPoolExecutor):
@@ -261,7 +275,7 @@ def estimate_logs(
         for i, f in enumerate(futures):
             if out[i] is not None:
                 continue
-            if f.cancelled():
+            if f.cancelled() or isinstance(f.exception(), _NotStarted):
                 out[i] = LogResult(_label(logs[i]), outs_s[i], None, None, started=False)
             else:
                 err = f.exception()
