@@ -58,6 +58,35 @@ pub enum Error {
         /// The last iterate (forces, shape, cost, diagnostics).
         estimate: Box<crate::estimation::Estimate>,
     },
+    /// A planning target cannot be met inside the bounds
+    /// ([`planning`](crate::planning)): the coordinates left off and the bounds
+    /// that hold the nearest command.
+    #[error(
+        "target not reachable inside the bounds: {}; coordinates off: {}; active bounds: {} (error {:.3e} m)",
+        .0.reason,
+        if .0.coordinates.is_empty() { "none".to_string() } else { .0.coordinates.join(", ") },
+        if .0.active_bounds.is_empty() { "none".to_string() } else { .0.active_bounds.join(", ") },
+        .0.error
+    )]
+    Unreachable(Box<Unreachable>),
+}
+
+/// Why a planning target cannot be met (carried by [`Error::Unreachable`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Unreachable {
+    /// What stopped the solve.
+    pub reason: String,
+    /// The coordinates left off by more than the tolerance, with the miss
+    /// (e.g. `"z (-3.1e-3 m)"`, `"tangent y (2.0e-2)"`).
+    pub coordinates: Vec<String>,
+    /// The bounds active at the nearest command, e.g. `"rod4 upper bound (length change 0.04 m)"`.
+    pub active_bounds: Vec<String>,
+    /// `|position - target|` at the nearest command, m.
+    pub error: f64,
+    /// The nearest command found (one per actuator).
+    pub actuation: Vec<f64>,
+    /// The position it reaches, m (global).
+    pub position: nalgebra::Vector3<f64>,
 }
 
 impl Error {

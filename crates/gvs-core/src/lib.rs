@@ -13,6 +13,8 @@ pub mod lie;
 pub mod limits;
 pub mod linalg;
 pub mod model;
+#[cfg(feature = "constrained")]
+pub mod planning;
 pub mod quadrature;
 pub mod robot_file;
 pub mod robots;

@@ -36,6 +36,7 @@ use pyo3::types::{PyDict, PyTuple, PyWeakrefReference};
 
 mod estimation;
 mod pickling;
+mod planning;
 mod sensitivity;
 
 create_exception!(
@@ -50,6 +51,14 @@ create_exception!(
     PyRuntimeError,
     "The solver did not converge. Attributes: reason (str), iterations (int), residual_norm (float), \
      q (numpy (n,), last iterate), u (numpy (n_actuators,), N, last iterate), elapsed_s (float)."
+);
+create_exception!(
+    rdsr._core,
+    UnreachableError,
+    PyValueError,
+    "A planning target cannot be met inside the bounds. Attributes: reason (str), coordinates (list of str: \
+     the coordinates left off, with the miss), active_bounds (list of str: the bounds holding the nearest \
+     command), error (float, m), actuation (numpy (n_actuators,), nearest command), position (numpy (3,), m)."
 );
 
 // ------------------------------------------------------------------ guards ----
@@ -105,6 +114,17 @@ pub(crate) fn map_error(py: Python<'_>, e: CoreError) -> PyErr {
             let _ = v.setattr("elapsed_s", estimate.elapsed_s);
             let _ = v.setattr("q", PyArray1::from_vec(py, estimate.q.clone()));
             let _ = v.setattr("u", PyArray1::from_vec(py, estimate.u.clone()));
+            err
+        }
+        CoreError::Unreachable(u) => {
+            let err = UnreachableError::new_err(message);
+            let v = err.value(py);
+            let _ = v.setattr("reason", u.reason.clone());
+            let _ = v.setattr("coordinates", u.coordinates.clone());
+            let _ = v.setattr("active_bounds", u.active_bounds.clone());
+            let _ = v.setattr("error", u.error);
+            let _ = v.setattr("actuation", PyArray1::from_vec(py, u.actuation.clone()));
+            let _ = v.setattr("position", PyArray1::from_slice(py, u.position.as_slice()));
             err
         }
         // `Error` is non-exhaustive: a future variant is still a Python error.
@@ -823,6 +843,25 @@ impl PyModel {
         sensitivity::command(py, &self.model, at, target, &specs, gravity, start, tolerance, max_iterations)
     }
 
+    /// Configuration planning over `targets` ((k, 3), m, global): one dict per
+    /// point (`reached`, `actuation`, `position`, metrics, `status`; or
+    /// `reason`, `coordinates`, `active_bounds` when not reached). `options`
+    /// holds the `gvs_core::planning::PlanSettings` fields by name (bounds as
+    /// arrays, `objective` a dict with at, direction, variant, sense).
+    #[pyo3(signature = (targets, loads, options, gravity=None, start=None))]
+    fn plan_path<'py>(
+        &self,
+        py: Python<'py>,
+        targets: &Bound<'py, PyAny>,
+        loads: Vec<Bound<'py, PyAny>>,
+        options: &Bound<'py, PyDict>,
+        gravity: Option<&Bound<'py, PyAny>>,
+        start: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let specs = guard(|| load_specs(&loads))?;
+        planning::path(py, &self.model, targets, &specs, gravity, start, options)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Model(name={:?}, n_dof={}, actuators={}, sensors={}, length={} m)",
@@ -1101,6 +1140,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_limits, m)?)?;
     m.add_function(wrap_pyfunction!(robot_file_with_basis, m)?)?;
     m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
+    m.add("UnreachableError", py.get_type::<UnreachableError>())?;
     estimation::register(m)?;
     sensitivity::register(m)?;
     pickling::register(m)?;

@@ -1,0 +1,218 @@
+//! Configuration planning (gvs_core::planning) on the paper robot and the
+//! tendon example: bounded inverse statics reaches targets inside the bounds
+//! (checked by an independent forward solve), an unreachable target gives a
+//! typed error naming the bounds, the objective's gradient matches differences
+//! of full forward solves, optimised commands beat the plain inverse on their
+//! objective, and a path keeps its step bound.
+
+use gvs_core::kinematics::PointLoad;
+use gvs_core::planning::{
+    plan_path, plan_point, OptimizationStatus, PathPoint, PlanSettings, Planner, Sense, SensitivityObjective,
+};
+use gvs_core::sensitivity::SensitivityVariant;
+use gvs_core::{Error, LoadSpec, Model, SolveOptions};
+use nalgebra::Vector3;
+
+const WEIGHT: f64 = 0.3 * 9.81; // N, 300 gf along gravity (global +x)
+
+fn paper() -> Model {
+    Model::from_toml_str(include_str!("../robots/rdsr_2module.toml")).unwrap()
+}
+
+/// The paper's rod range as length changes: rods 1-3 in 0.14-0.18 m, rods 4-6
+/// in 0.26-0.35 m (nominal 0.16 and 0.32 m).
+fn paper_settings(model: &Model) -> PlanSettings {
+    let mut s = PlanSettings::new(model);
+    s.lower = vec![-0.02, -0.02, -0.02, -0.06, -0.06, -0.06];
+    s.upper = vec![0.02, 0.02, 0.02, 0.03, 0.03, 0.03];
+    s
+}
+
+fn loads(model: &Model) -> Vec<PointLoad> {
+    vec![PointLoad::at(model, model.length, Vector3::new(WEIGHT, 0.0, 0.0), Vector3::zeros()).unwrap()]
+}
+
+fn forward_tip(model: &Model, a: &[f64]) -> Vector3<f64> {
+    let spec = [LoadSpec { at: model.length, force: Vector3::new(WEIGHT, 0.0, 0.0), moment: Vector3::zeros() }];
+    model.solve(a, &spec, None, None, &SolveOptions::default()).unwrap().tip_position(model).unwrap()
+}
+
+#[test]
+fn bounded_inverse_reaches_targets_inside_the_bounds() {
+    let model = paper();
+    let l = loads(&model);
+    let s = paper_settings(&model);
+    for target in [Vector3::new(0.19, 0.0, 0.11), Vector3::new(0.32, 0.0, -0.11), Vector3::new(0.25, 0.02, 0.0)] {
+        let p = plan_point(&model, target, &l, model.gravity, &[0.0; 6], None, &s).unwrap();
+        assert_eq!(p.status, OptimizationStatus::NoObjective);
+        assert!(p.error <= 1e-10, "{target:?}: error {:.3e}", p.error);
+        for k in 0..6 {
+            assert!(p.actuation[k] >= s.lower[k] - 1e-12 && p.actuation[k] <= s.upper[k] + 1e-12, "{:?}", p.actuation);
+        }
+        // Independent check: a fresh forward solve from the straight arm.
+        let tip = forward_tip(&model, &p.actuation);
+        assert!((tip - target).norm() < 1e-9, "{target:?}: forward tip misses by {:.3e} m", (tip - target).norm());
+    }
+}
+
+#[test]
+fn bounded_inverse_with_a_target_tangent() {
+    let model = paper();
+    let l = loads(&model);
+    // Take the tangent an unbounded solve reaches with some command, then ask for it.
+    let a0 = [0.01, -0.01, 0.005, -0.03, 0.01, -0.02];
+    let spec = [LoadSpec { at: model.length, force: Vector3::new(WEIGHT, 0.0, 0.0), moment: Vector3::zeros() }];
+    let sol = model.solve(&a0, &spec, None, None, &SolveOptions::default()).unwrap();
+    let tip = sol.tip_position(&model).unwrap();
+    let r = sol.frames(&model, &[model.length]).unwrap()[0].r;
+    let mut s = paper_settings(&model);
+    s.tangent = Some(r.column(0).into_owned());
+    let p = plan_point(&model, tip, &l, model.gravity, &[0.0; 6], None, &s).unwrap();
+    assert!(p.error < 1e-10 && p.tangent_error < 1e-9, "{} {}", p.error, p.tangent_error);
+    assert!((p.tangent - r.column(0)).norm() < 1e-8);
+}
+
+#[test]
+fn unreachable_target_names_the_bounds() {
+    let model = paper();
+    let l = loads(&model);
+    let mut s = paper_settings(&model);
+    // Rods 4-6 may only lengthen a little: the far corner of the line is out of reach.
+    for k in 3..6 {
+        s.lower[k] = -0.005;
+    }
+    let err = plan_point(&model, Vector3::new(0.19, 0.0, 0.11), &l, model.gravity, &[0.0; 6], None, &s).unwrap_err();
+    let Error::Unreachable(u) = &err else { panic!("expected Unreachable, got {err}") };
+    assert!(u.error > 1e-3, "{}", u.error);
+    assert!(!u.coordinates.is_empty());
+    assert!(u.active_bounds.iter().any(|b| b.contains("rod") && b.contains("lower bound")), "{:?}", u.active_bounds);
+    for k in 0..6 {
+        assert!(u.actuation[k] >= s.lower[k] - 1e-9 && u.actuation[k] <= s.upper[k] + 1e-9);
+    }
+    let text = err.to_string();
+    assert!(text.contains("not reachable") && text.contains("lower bound"), "{text}");
+}
+
+#[test]
+fn force_controlled_tendons_reach_a_target_in_tension_bounds() {
+    let model = Model::from_toml_str(include_str!("../robots/tendon_3.toml")).unwrap();
+    let a0 = [2.0, 0.5, 0.5];
+    let sol = model.solve(&a0, &[], None, None, &SolveOptions::default()).unwrap();
+    let target = sol.tip_position(&model).unwrap();
+    let mut s = PlanSettings::new(&model);
+    s.lower = vec![0.0; 3];
+    s.upper = vec![5.0; 3];
+    let p = plan_point(&model, target, &[], model.gravity, &[0.5, 0.5, 0.5], None, &s).unwrap();
+    assert!(p.error < 1e-10, "{}", p.error);
+    let tip = model.solve(&p.actuation, &[], None, None, &SolveOptions::default()).unwrap().tip_position(&model).unwrap();
+    assert!((tip - target).norm() < 1e-9);
+    assert!(p.actuation.iter().all(|&t| (0.0..=5.0).contains(&t)));
+}
+
+fn objective(model: &Model, variant: SensitivityVariant, sense: Sense) -> SensitivityObjective {
+    SensitivityObjective { at: model.length, direction: Vector3::x(), variant, sense }
+}
+
+#[test]
+fn objective_gradient_matches_differences_of_forward_solves() {
+    let model = paper();
+    let l = loads(&model);
+    let a = [0.005, -0.01, 0.012, -0.03, -0.01, -0.02];
+    for variant in SensitivityVariant::ALL {
+        let mut s = paper_settings(&model);
+        s.objective = Some(objective(&model, variant, Sense::Maximize));
+        s.energy_weight = 10.0;
+        s.compliance_weight = 0.5;
+        let mut planner = Planner::new(&model, &l, model.gravity, s).unwrap();
+        let (_, _, g) = planner.objective_gradient(&a, None).unwrap();
+        let h = 1e-5;
+        for k in 0..6 {
+            let mut ap = a;
+            ap[k] += h;
+            let mut am = a;
+            am[k] -= h;
+            let fp = planner.objective_value(&ap, None).unwrap().0;
+            let fm = planner.objective_value(&am, None).unwrap().0;
+            let fd = (fp - fm) / (2.0 * h);
+            // Central differences of full solves: O(h^2) ~ 1e-10 relative; the
+            // tangent differences inside the gradient the same; 1e-5 of the block.
+            let scale = g.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            assert!((g[k] - fd).abs() <= 1e-5 * scale, "{variant} d/da{k}: {} vs {fd} (scale {scale})", g[k]);
+        }
+    }
+}
+
+#[test]
+fn optimised_commands_beat_the_plain_inverse_on_their_objective() {
+    let model = paper();
+    let l = loads(&model);
+    let target = Vector3::new(0.25, 0.0, 0.0);
+    let plain = plan_point(&model, target, &l, model.gravity, &[0.0; 6], None, &paper_settings(&model)).unwrap();
+    let mut lam = Vec::new();
+    for sense in [Sense::Minimize, Sense::Maximize, Sense::Report] {
+        let mut s = paper_settings(&model);
+        s.objective = Some(objective(&model, SensitivityVariant::Exact, sense));
+        s.starts = if sense == Sense::Report { 1 } else { 3 };
+        let p = plan_point(&model, target, &l, model.gravity, &plain.actuation, None, &s).unwrap();
+        assert!(p.error <= 1e-10, "{sense:?}: {}", p.error);
+        if sense == Sense::Maximize {
+            assert_eq!(p.status, OptimizationStatus::Optimal, "{sense:?}");
+        }
+        // Minimising crawls along a bound (docs/planning.md): it stops at its
+        // iteration limit and says so, the command still on the target.
+        assert!((forward_tip(&model, &p.actuation) - target).norm() < 1e-9);
+        lam.push(p.metrics.unwrap().lambda);
+    }
+    let (min, max, at_plain) = (lam[0], lam[1], lam[2]);
+    assert!(min < at_plain && at_plain < max, "min {min:e} plain {at_plain:e} max {max:e}");
+    // The redundancy spans a wide range of sensitivity along the weight.
+    assert!(max > 3.0 * min, "min {min:e} max {max:e}");
+}
+
+#[test]
+fn a_path_is_continuous_within_its_step_bound() {
+    let model = paper();
+    let l = loads(&model);
+    let mut s = paper_settings(&model);
+    s.objective = Some(objective(&model, SensitivityVariant::Exact, Sense::Maximize));
+    s.max_step = Some(0.004);
+    s.change_weight = 10.0;
+    let targets: Vec<Vector3<f64>> =
+        (0..6).map(|i| Vector3::new(0.19 + 0.01 * i as f64, 0.0, 0.11 - 0.015 * i as f64)).collect();
+    let path = plan_path(&model, &targets, &l, model.gravity, &[0.0; 6], &s).unwrap();
+    let mut prev: Option<Vec<f64>> = None;
+    for (i, pt) in path.iter().enumerate() {
+        let PathPoint::Reached(p) = pt else { panic!("point {i} unreachable: {pt:?}") };
+        assert!(p.error <= 1e-10);
+        if let Some(q) = &prev {
+            let step = p.actuation.iter().zip(q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(step <= 0.004 + 1e-9, "point {i}: step {step}");
+        }
+        prev = Some(p.actuation.clone());
+    }
+}
+
+#[test]
+fn bad_settings_are_named() {
+    let model = paper();
+    let l = loads(&model);
+    let mut s = PlanSettings::new(&model);
+    s.lower = vec![0.0; 5];
+    let e = plan_point(&model, Vector3::new(0.2, 0.0, 0.0), &l, model.gravity, &[0.0; 6], None, &s).unwrap_err();
+    assert!(e.to_string().contains("lower/upper"), "{e}");
+    let mut s = PlanSettings::new(&model);
+    s.lower[2] = 0.1;
+    s.upper[2] = 0.0;
+    let e = plan_point(&model, Vector3::new(0.2, 0.0, 0.0), &l, model.gravity, &[0.0; 6], None, &s).unwrap_err();
+    assert!(e.to_string().contains("entry 2"), "{e}");
+    let mut s = PlanSettings::new(&model);
+    s.energy_weight = 1.0;
+    let e = plan_point(&model, Vector3::new(0.2, 0.0, 0.0), &l, model.gravity, &[0.0; 6], None, &s).unwrap_err();
+    assert!(e.to_string().contains("objective"), "{e}");
+    let s = PlanSettings::new(&model);
+    let e = plan_point(&model, Vector3::new(f64::NAN, 0.0, 0.0), &l, model.gravity, &[0.0; 6], None, &s).unwrap_err();
+    assert!(e.to_string().contains("target"), "{e}");
+    let e = plan_path(&model, &[], &l, model.gravity, &[0.0; 6], &s).unwrap_err();
+    assert!(e.to_string().contains("targets"), "{e}");
+}
+
