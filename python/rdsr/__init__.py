@@ -23,8 +23,15 @@ on demand.
 
 from __future__ import annotations
 
-from rdsr import study
-from rdsr._core import ConvergenceError, Estimate, RobotFileError, Sensitivity, StaticSolution
+from rdsr import planning, study
+from rdsr._core import (
+    ConvergenceError,
+    Estimate,
+    RobotFileError,
+    Sensitivity,
+    StaticSolution,
+    UnreachableError,
+)
 from rdsr._core import __version__ as _core_version
 from rdsr.estimation import Estimator, Tracker
 from rdsr.model import BASES, FRAMES, VARIANTS, Basis, Model, PointForce, TipCommand
@@ -46,6 +53,8 @@ __all__ = [
     "StaticSolution",
     "TipCommand",
     "Tracker",
+    "UnreachableError",
     "__version__",
+    "planning",
     "study",
 ]

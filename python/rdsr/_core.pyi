@@ -21,6 +21,19 @@ class RobotFileError(ValueError):
     line: int | None
     """Line in the TOML text, where known."""
 
+class UnreachableError(ValueError):
+    """A planning target cannot be met inside the bounds (rdsr.planning)."""
+
+    reason: str
+    coordinates: list[str]
+    """The coordinates left off, with the miss."""
+    active_bounds: list[str]
+    """The bounds that hold the nearest command."""
+    error: float
+    """|position - target| at the nearest command, m."""
+    actuation: NDArray[np.float64]
+    position: NDArray[np.float64]
+
 class ConvergenceError(RuntimeError):
     """The solver did not converge; carries its diagnostics."""
 
@@ -224,6 +237,15 @@ class Model:
         max_iterations: int | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int, bool]:
         """(actuation (n_actuators,), reached position m (3,), error m, iterations, converged)."""
+    def plan_path(
+        self,
+        targets: ArrayLike,
+        loads: Sequence[tuple[float, ArrayLike, ArrayLike]],
+        options: dict[str, Any],
+        gravity: ArrayLike | None = None,
+        start: ArrayLike | None = None,
+    ) -> list[dict[str, Any]]:
+        """gvs_core::planning::plan_path: one dict per target (rdsr.planning.plan_path)."""
 
 @final
 class Sensitivity:

@@ -160,6 +160,34 @@ class SensorCalibration:
             return (-math.inf, math.inf)
         return (xv, math.inf) if self.branch == 1 else (-math.inf, xv)
 
+    @property
+    def valid_strain_range(self) -> tuple[float, float]:
+        """The strains (dimensionless) this calibration can be inverted for: the image
+        of its monotonic :attr:`branch`, cut at ``x > -1`` (a positive resistance).
+        A strain outside has no resistance on the branch (e.g. the paper's S11
+        bottoms out at -10.7 % strain)."""
+        lo_x, hi_x = self.monotonic_interval
+        lo_x = max(lo_x, -1.0)
+        ends = []
+        for x in (lo_x, hi_x):
+            if math.isinf(x):
+                slope = 2.0 * self.a * x + self.b if self.a != 0.0 else self.b
+                ends.append(math.copysign(math.inf, slope if x > 0 else -slope))
+            else:
+                ends.append(float(self.strain_from_x(x)))
+        return (min(ends), max(ends))
+
+    def valid_length_range(self) -> tuple[float, float]:
+        """:attr:`valid_strain_range` as sensor length changes, m (needs ``rest_length``).
+
+        Raises:
+            ValueError: no rest length (named).
+        """
+        if self.rest_length is None:
+            raise ValueError(f"{self.name}: no rest length: set it to get a length range")
+        lo, hi = self.valid_strain_range
+        return (lo * self.rest_length, hi * self.rest_length)
+
     def is_monotonic_on(self, x_min: float, x_max: float) -> bool:
         """Whether ``a x^2 + b x + c`` is strictly monotonic on ``[x_min, x_max]``."""
         xv = self.vertex_x
@@ -819,6 +847,58 @@ class Calibration:
                 )
             out[..., j] = r
         return out
+
+    # ------------------------------------------------------- validity ----
+
+    def valid_length_ranges(self) -> NDArray[np.float64]:
+        """Per sensor the length changes (m) its calibration can be inverted for,
+        shape (n_sensors, 2): ``[lower, upper]`` (:meth:`SensorCalibration.valid_length_range`).
+        Pass ``(r[:, 0], r[:, 1])`` as a planner's ``sensor_limits`` to keep every
+        sensor inside its range."""
+        self._rest_lengths_checked()
+        return np.array([s.valid_length_range() for s in self._sensors], dtype=np.float64)
+
+    def out_of_range(self, length_changes: ArrayLike) -> NDArray[np.bool_]:
+        """Where sensor length changes (m, shape (n_sensors,) or (n, n_sensors)) lie
+        outside their calibration's valid range (NaN is not flagged)."""
+        dl = self._columns("length_changes", length_changes)
+        r = self.valid_length_ranges()
+        with np.errstate(invalid="ignore"):
+            return np.asarray((dl < r[:, 0]) | (dl > r[:, 1]), dtype=bool)
+
+    def out_of_range_report(self, length_changes: ArrayLike) -> dict[str, list[int]]:
+        """The out-of-range readings by sensor name: ``{name: [row indices]}`` (only
+        sensors with at least one; a single row is row 0)."""
+        mask = np.atleast_2d(self.out_of_range(length_changes))
+        return {
+            s.name: np.flatnonzero(mask[:, j]).tolist()
+            for j, s in enumerate(self._sensors)
+            if np.any(mask[:, j])
+        }
+
+    def check_length_changes(self, length_changes: ArrayLike) -> None:
+        """Refuses length changes outside their sensors' valid ranges.
+
+        Raises:
+            ValueError: naming every sensor out of range, its first offending value
+                and its valid range, m.
+        """
+        dl = np.atleast_2d(self._columns("length_changes", length_changes))
+        mask = np.atleast_2d(self.out_of_range(dl))
+        if not np.any(mask):
+            return
+        r = self.valid_length_ranges()
+        parts = []
+        for j, s in enumerate(self._sensors):
+            rows = np.flatnonzero(mask[:, j])
+            if rows.size:
+                parts.append(
+                    f"{s.name} ({rows.size} reading(s), first {float(dl[rows[0], j]):.4e} m in row "
+                    f"{int(rows[0])}; valid [{r[j, 0]:.4e}, {r[j, 1]:.4e}] m)"
+                )
+        raise ValueError(
+            "length changes outside the calibration's valid range: " + "; ".join(parts)
+        )
 
     # ----------------------------------------------------------- helpers ----
 

@@ -19,6 +19,9 @@
               [--force-scale M_PER_N] [--ellipsoid-scale N] [--force]
     rdsr basis-study [ROBOT] [--orders 2,3,...] [--intervals 8,16,...] [--workers N]
                      [--json FILE]
+    rdsr plan (--targets T.csv | --line X0,Z0,X1,Z1 [--count N] | --paper-trajectory) [--out DIR]
+              [--tip-force fx,fy,fz | --weight-g G] [--objective max|min|none] [--paper-bounds]
+              [--max-step M] [--sensor-ranges] [--force]   (rdsr.plan_cli; rdsr plan --help)
     rdsr --version
 
 ROS 2 bags (an .mcap file or a rosbag2 folder) for ``rdsr estimate``: --ros-actuators
@@ -1053,6 +1056,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_quiet(rep)
     rep.set_defaults(func=_reproduce)
     _add_view(sub)
+    from rdsr import plan_cli
+
+    plan_cli.add_parser(sub, _finite, _positive, _floats, _integer, _input_file)
     return parser
 
 

@@ -284,7 +284,7 @@ pub struct PlanPoint {
 #[derive(Clone, Debug, PartialEq)]
 pub enum PathPoint {
     /// The target was reached.
-    Reached(PlanPoint),
+    Reached(Box<PlanPoint>),
     /// It was not; the path continues from the nearest command.
     Unreachable(Box<Unreachable>),
 }
@@ -356,7 +356,12 @@ fn unit(v: &Vector3<f64>, name: &str) -> Result<Vector3<f64>> {
 
 impl<'a> Planner<'a> {
     /// Validates `settings` against `model` and prepares the buffers.
-    pub fn new(model: &'a Model, loads: &'a [PointLoad], gravity: Vector3<f64>, settings: PlanSettings) -> Result<Self> {
+    pub fn new(
+        model: &'a Model,
+        loads: &'a [PointLoad],
+        gravity: Vector3<f64>,
+        settings: PlanSettings,
+    ) -> Result<Self> {
         let na = model.actuators.len();
         let s = &settings;
         check_pair("lower/upper", &s.lower, &s.upper, na)?;
@@ -411,7 +416,8 @@ impl<'a> Planner<'a> {
                 "energy, compliance and change weights or bounds need an objective (use sense \"none\" to weigh them alone)",
             ));
         }
-        let point = model.locate(s.at).map_err(|_| Error::arg("at", format!("arc length {} m off the backbone", s.at)))?;
+        let point =
+            model.locate(s.at).map_err(|_| Error::arg("at", format!("arc length {} m off the backbone", s.at)))?;
         let tangent = s.tangent.map(|t| unit(&t, "tangent")).transpose()?;
         let (objective_point, direction) = match &s.objective {
             Some(o) => (
@@ -590,7 +596,8 @@ impl<'a> Planner<'a> {
         forward(model, &mut self.probe_chain, q);
         let (g, j) = jacobian_at(model, &self.probe_chain, q, &op);
         // Generalised force per newton of global force: J_lin^T R^T (n x 3).
-        let jt = DMatrix::from_fn(n, 3, |i, c| j[(3, i)] * g.r[(c, 0)] + j[(4, i)] * g.r[(c, 1)] + j[(5, i)] * g.r[(c, 2)]);
+        let jt =
+            DMatrix::from_fn(n, 3, |i, c| j[(3, i)] * g.r[(c, 0)] + j[(4, i)] * g.r[(c, 1)] + j[(5, i)] * g.r[(c, 2)]);
         let exact_needed = obj.variant == SensitivityVariant::Exact || need_compliance;
         let mut dq_exact = None;
         if exact_needed {
@@ -659,7 +666,13 @@ impl<'a> Planner<'a> {
         };
         let qv = DVector::from_column_slice(q);
         let energy = 0.5 * (qv.transpose() * &model.stiffness * &qv)[0];
-        Ok(PlanMetrics { lambda, eigenvalues: ev, percent_above_min: 100.0 * (lambda - ev[0]) / ev[0], compliance, energy })
+        Ok(PlanMetrics {
+            lambda,
+            eigenvalues: ev,
+            percent_above_min: 100.0 * (lambda - ev[0]) / ev[0],
+            compliance,
+            energy,
+        })
     }
 
     fn need_compliance(&self) -> bool {
@@ -812,14 +825,16 @@ impl<'a> Planner<'a> {
         let model = self.model;
         let mut out = Vec::new();
         for (k, act) in model.actuators.iter().enumerate() {
-            let unit = if act.control == Control::Length { "length change" } else { "tension" };
-            let u = if act.control == Control::Length { "m" } else { "N" };
+            let describe = |v: f64| match act.control {
+                Control::Length => format!("length {:.5} m, change {:+.5} m", act.nominal_length + v, v),
+                Control::Force => format!("tension {v:.5} N"),
+            };
             let tol = 1e-7 * (1.0 + a[k].abs());
             if a[k] <= s.lower[k] + tol {
-                out.push(format!("{} lower bound ({unit} {} {u})", act.name, s.lower[k]));
+                out.push(format!("{} lower bound ({})", act.name, describe(s.lower[k])));
             }
             if a[k] >= s.upper[k] - tol {
-                out.push(format!("{} upper bound ({unit} {} {u})", act.name, s.upper[k]));
+                out.push(format!("{} upper bound ({})", act.name, describe(s.upper[k])));
             }
             if let (Some(p), Some(ms)) = (prev, s.max_step) {
                 if (a[k] - p[k]).abs() >= ms - tol {
@@ -1092,7 +1107,8 @@ impl<'a> Planner<'a> {
             let trial: Vec<f64> = a.iter().zip(da.iter()).map(|(x, y)| x + y).collect();
             let z_backup = self.ws.z.clone();
             let it_backup = self.gn_iterations;
-            let ok = if self.try_solve(&trial, &a) { self.restore(trial.clone(), target, &trial, prev).ok() } else { None };
+            let ok =
+                if self.try_solve(&trial, &a) { self.restore(trial.clone(), target, &trial, prev).ok() } else { None };
             let mut accepted = false;
             if let Some((a2, d2)) = ok {
                 if let Ok((m2, gm2)) = self.metric_gradients(&a2, &d2) {
@@ -1418,7 +1434,8 @@ impl Planner<'_> {
             }
         }
         // Restarts of the restoration when every start misses the target.
-        let restarts: Vec<Vec<f64>> = if finite { (1..=RESTARTS).map(|i| halton_start(100 + i)).collect() } else { vec![] };
+        let restarts: Vec<Vec<f64>> =
+            if finite { (1..=RESTARTS).map(|i| halton_start(100 + i)).collect() } else { vec![] };
         let mut best: Option<(PlanPoint, f64, Vec<f64>)> = None;
         let mut first_err = None;
         let mut feasible = 0;
@@ -1489,7 +1506,7 @@ pub fn plan_path(
             Ok(p) => {
                 cur = p.actuation.clone();
                 prev = Some(cur.clone());
-                out.push(PathPoint::Reached(p));
+                out.push(PathPoint::Reached(Box::new(p)));
             }
             Err(Error::Unreachable(u)) => {
                 cur = u.actuation.clone();

@@ -19,7 +19,8 @@ use crate::{guard, guard_core, map_error, matrix_rows, vector, vector3, ModelHan
 fn opt_f64(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Option<f64>> {
     match d.get_item(key)? {
         Some(v) if !v.is_none() => {
-            let x: f64 = v.extract().map_err(|_| PyValueError::new_err(format!("{key}: expected a number, got {v}")))?;
+            let x: f64 =
+                v.extract().map_err(|_| PyValueError::new_err(format!("{key}: expected a number, got {v}")))?;
             Ok(Some(x))
         }
         _ => Ok(None),
@@ -39,9 +40,13 @@ fn opt_usize(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Option<usize>> {
 
 /// Bounds vector of `n` entries; +-inf allowed, NaN refused.
 fn bounds(name: &str, obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<f64>> {
-    let rows = matrix_rows(name, &obj.call_method1("reshape", (1, n)).map_err(|_| {
-        PyValueError::new_err(format!("{name}: expected an array of {n} floats"))
-    })?, n, false)?;
+    let rows = matrix_rows(
+        name,
+        &obj.call_method1("reshape", (1, n))
+            .map_err(|_| PyValueError::new_err(format!("{name}: expected an array of {n} floats")))?,
+        n,
+        false,
+    )?;
     let v = rows.into_iter().next().unwrap_or_default();
     if let Some(i) = v.iter().position(|x| x.is_nan()) {
         return Err(PyValueError::new_err(format!("{name}: entry {i} is NaN")));
