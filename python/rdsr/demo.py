@@ -116,8 +116,14 @@ def run(
             files += _plots(model, solutions, targets, truth, est, lam_w, ds, out)
         except PlotsUnavailable as e:
             plots_skipped = str(e)
+    missing = np.isnan(resistances)
     return {
-        "out_of_range": int(np.sum(np.isnan(resistances))),
+        "out_of_range": int(np.sum(missing)),
+        "out_of_range_by_sensor": {
+            name: np.flatnonzero(missing[:, j]).tolist()
+            for j, name in enumerate(model.sensor_names)
+            if np.any(missing[:, j])
+        },
         "force_rmse": summary.force_rmse,
         "rows": summary.rows,
         "failures": summary.failures,
@@ -179,11 +185,14 @@ def _plots(
     return files
 
 
-def main(out_dir: str = "out/demo", progress: bool = False) -> int:
+def main(out_dir: str = "out/demo", progress: bool = False, paper_trajectory: bool = True) -> int:
     """Runs :func:`run` and prints its report (a progress bar on a terminal with
-    ``progress``); returns the exit code: 0 when every row was estimated (also when
-    the plots were skipped for want of matplotlib: one line on stderr says so and how
-    to get them), 1 when a row failed."""
+    ``progress``), then, with ``paper_trajectory``, the paper's experiment with
+    planned commands, both sets (:mod:`rdsr.paper_trajectory`, 5 noisy trials per
+    point; ``rdsr plan --paper-trajectory`` runs it alone with its options and files);
+    returns the exit code: 0 when every row was estimated and every target reached
+    (also when the plots were skipped for want of matplotlib: one line on stderr says
+    so and how to get them), 1 otherwise."""
     from rdsr._progress import bar
 
     with bar(N_POINTS, "demo trajectory", "point", enabled=progress) as b:
@@ -199,6 +208,10 @@ def main(out_dir: str = "out/demo", progress: bool = False) -> int:
         f"calibration range (left out of the estimate): {r['out_of_range']} of "
         f"{r['rows'] * 18}"
     )
+    by_sensor = r["out_of_range_by_sensor"]
+    if by_sensor:
+        names = ", ".join(f"{k} at {len(v)} point(s)" for k, v in by_sensor.items())
+        print(f"  out of range by sensor: {names}")
     rmse = r["force_rmse"]
     print(f"  force RMSE against the truth: {rmse:.3f} N" if rmse is not None else "  no RMSE")
     lw, ds = r["lambda_weight"] * 1e6, r["dS"] * 1e3
@@ -219,4 +232,15 @@ def main(out_dir: str = "out/demo", progress: bool = False) -> int:
     if r["plots_skipped"]:
         print(f"rdsr demo: no plots written: {r['plots_skipped']}", file=sys.stderr)
     print(f"  finished in {r['seconds']:.1f} s")
-    return 0 if r["failures"] == 0 else 1
+    code = 0 if r["failures"] == 0 else 1
+    if paper_trajectory:
+        from rdsr import paper_trajectory as pt
+
+        print()
+        # A lighter run than `rdsr plan --paper-trajectory` (its defaults: 20 trials,
+        # 4 starts, 30 optimisation iterations per point), to keep the demo short.
+        p = pt.run(trials=5, sensor_ranges=True, starts=2, max_opt_iterations=15)
+        pt.print_report(p, per_point=False)
+        if not all(bool(np.all(d["plan"].reached)) for d in p["sets"].values()):
+            code = 1
+    return code

@@ -461,9 +461,20 @@ impl<'a> Planner<'a> {
         &self.settings
     }
 
+    /// Forward solve of the iterations: the stable-branch check is left to
+    /// [`Planner::verify`] at the returned command.
     fn solve(&mut self, a: &[f64], warm: bool) -> Result<()> {
         let input = StaticsInput { actuation: a, loads: self.loads, gravity: self.gravity };
-        solve_statics(self.model, &mut self.ws, &input, warm, &self.settings.forward).map(|_| ())
+        let opts = SolveOptions { check_stability: false, ..self.settings.forward };
+        solve_statics(self.model, &mut self.ws, &input, warm, &opts).map(|_| ())
+    }
+
+    /// The forward solve with the caller's settings (stable branch checked
+    /// unless switched off there), warm from the current state: the returned
+    /// command is an equilibrium the forward solver itself accepts.
+    fn verify(&mut self, a: &[f64]) -> Result<()> {
+        let input = StaticsInput { actuation: a, loads: self.loads, gravity: self.gravity };
+        solve_statics(self.model, &mut self.ws, &input, true, &self.settings.forward).map(|_| ())
     }
 
     /// Sets the workspace to the state `z` of command `a` (an equilibrium found before).
@@ -1019,6 +1030,7 @@ impl<'a> Planner<'a> {
         starts: (usize, usize),
         prev: Option<&[f64]>,
     ) -> Result<PlanPoint> {
+        self.verify(&a)?;
         let (metrics, objective) = if self.settings.objective.is_some() {
             let z = self.ws.z.clone();
             let m = self.metrics_at(&z, &a, true)?;
