@@ -850,13 +850,17 @@ class Calibration:
 
     # ------------------------------------------------------- validity ----
 
-    def valid_length_ranges(self) -> NDArray[np.float64]:
+    def valid_length_ranges(self, margin: float = 0.0) -> NDArray[np.float64]:
         """Per sensor the length changes (m) its calibration can be inverted for,
-        shape (n_sensors, 2): ``[lower, upper]`` (:meth:`SensorCalibration.valid_length_range`).
-        Pass ``(r[:, 0], r[:, 1])`` as a planner's ``sensor_limits`` to keep every
-        sensor inside its range."""
+        shape (n_sensors, 2): ``[lower, upper]`` (:meth:`SensorCalibration.valid_length_range`),
+        each end moved inwards by ``margin`` (m, >= 0). Pass ``(r[:, 0], r[:, 1])`` as a
+        planner's ``sensor_limits`` to keep every sensor inside its range (a margin
+        of 1e-7 m keeps the planner's linearised steps clear of the ends)."""
+        if not (math.isfinite(margin) and margin >= 0.0):
+            raise ValueError(f"margin: expected a finite number >= 0 m, got {margin!r}")
         self._rest_lengths_checked()
-        return np.array([s.valid_length_range() for s in self._sensors], dtype=np.float64)
+        r = np.array([s.valid_length_range() for s in self._sensors], dtype=np.float64)
+        return r + np.array([margin, -margin])
 
     def out_of_range(self, length_changes: ArrayLike) -> NDArray[np.bool_]:
         """Where sensor length changes (m, shape (n_sensors,) or (n, n_sensors)) lie

@@ -66,7 +66,7 @@ def run(
     loads = [PointForce("tip", weight)]
     targets = line_targets(START_XZ, END_XZ, n_points, offset=offset, rotation_deg=rotation_deg)
     cal = Calibration.from_model(model, r0=100.0)
-    ranges = cal.valid_length_ranges()
+    ranges = cal.valid_length_ranges(margin=1e-7)
     sets: dict[str, Any] = {}
     for sense in ("min", "max"):
         plan = plan_path(

@@ -339,7 +339,7 @@ def run_cli(args: argparse.Namespace) -> int:
     if args.sensor_ranges:
         from rdsr.calibration import Calibration
 
-        r = Calibration.from_model(model).valid_length_ranges()
+        r = Calibration.from_model(model).valid_length_ranges(margin=1e-7)
         sensor_limits = (r[:, 0], r[:, 1])
     plan = plan_path(
         model,

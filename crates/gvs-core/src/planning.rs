@@ -966,7 +966,7 @@ impl<'a> Planner<'a> {
                 if self.try_solve(&trial, &a) {
                     let (pt, rt) = self.frame();
                     let ct = self.residual(&pt, &rt, target);
-                    if ct.norm_squared() < cost && self.sensor_violation() <= violation.max(1e-9) {
+                    if ct.norm_squared() < cost && self.sensor_violation() <= violation.max(1e-12) {
                         a = trial;
                         lm = (lm / 4.0).max(1e-15 * jtj.trace() / na as f64);
                         accepted = true;
@@ -1119,9 +1119,12 @@ impl<'a> Planner<'a> {
             let trial: Vec<f64> = a.iter().zip(da.iter()).map(|(x, y)| x + y).collect();
             let z_backup = self.ws.z.clone();
             let it_backup = self.gn_iterations;
+            let violation = self.sensor_violation();
             let ok =
                 if self.try_solve(&trial, &a) { self.restore(trial.clone(), target, &trial, prev).ok() } else { None };
             let mut accepted = false;
+            // A step may not take the sensors further outside their bounds.
+            let ok = ok.filter(|_| self.sensor_violation() <= violation.max(1e-12));
             if let Some((a2, d2)) = ok {
                 if let Ok((m2, gm2)) = self.metric_gradients(&a2, &d2) {
                     let f2 = self.value(&m2, &a2, prev);
