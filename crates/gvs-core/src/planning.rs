@@ -916,6 +916,7 @@ impl<'a> Planner<'a> {
         prev: Option<&[f64]>,
     ) -> Result<(Vec<f64>, Derivatives)> {
         let mut lm = -1.0;
+        let mut slow = 0;
         let mut d = self.derivatives(&a, target)?;
         for _ in 0..self.settings.max_iterations {
             if self.reached(&d.c) {
@@ -978,6 +979,15 @@ impl<'a> Planner<'a> {
                 trust *= 0.5;
             }
             d = self.derivatives(&a, target)?;
+            // Stagnation: three accepted steps in a row that cut the miss by less
+            // than 0.1 % (a local minimum of the miss on the bounds).
+            let new_cost = d.c.norm_squared();
+            slow = if accepted && new_cost > (1.0 - 2e-3) * cost { slow + 1 } else { 0 };
+            if slow >= 3 && !self.reached(&d.c) {
+                let c = d.c.clone();
+                let p = d.position;
+                return Err(self.unreachable("the miss stagnates on the bounds (a local minimum)", &a, &c, p, prev));
+            }
             if !accepted {
                 if self.reached(&d.c) {
                     return Ok((a, d));
