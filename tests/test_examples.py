@@ -76,6 +76,7 @@ def test_every_example_is_tested() -> None:
     assert sorted(p.stem for p in EXAMPLES.glob("*.py")) == [
         "estimate_forces",
         "forward_statics",
+        "plan_trajectory",
         "sensitivity_ellipsoid",
         "tracker_stream",
     ]
@@ -135,3 +136,23 @@ def test_tracker_stream(tmp_path: Path) -> None:
     np.testing.assert_allclose(last, TIP_FORCE, rtol=0, atol=1e-6)
     assert "(status ok)" in out
     assert float(line(out, "largest error over the stream [N]:")) <= 1e-6
+
+
+def test_plan_trajectory(tmp_path: Path, paper: rdsr.Model) -> None:
+    code, out = run_example("plan_trajectory", tmp_path)
+    assert code == 0, out
+    weight = 0.3 * np.asarray(paper.gravity)
+    loads = [rdsr.PointForce("tip", weight)]
+    lo, hi = rdsr.planning.PAPER_ROD_BOUNDS
+    targets = rdsr.planning.line_targets((0.19, 0.11), (0.32, -0.11), 30)[:3]
+    for i, target in enumerate(targets):
+        rods = bracketed(line(out, f"point {i + 1} rods [m]:"))
+        assert np.all(rods >= lo - 1e-9) and np.all(rods <= hi + 1e-9), rods
+        assert numbers(line(out, f"point {i + 1} error [m]:"))[0] <= 1e-10
+        # Independent check: the printed rods (9 decimals) put the tip on the target
+        # to the rounding's effect, and lambda_e is the library's at that solution.
+        sol = paper.solve(paper.actuation_from_rod_lengths(rods), loads=loads)
+        assert np.linalg.norm(sol.tip_position - target) < 1e-8
+        s = paper.sensitivity(sol, at="tip", variant="paper", frame="global")
+        lam = numbers(line(out, f"point {i + 1} lambda_e [m^2/N^2]:"))[0]
+        assert lam == pytest.approx(s.along(weight), rel=1e-6)

@@ -99,3 +99,26 @@ fn tracker_stream() {
     assert!((f[2] + 2.0).abs() < 1e-5 && f[0].abs() < 1e-5, "{f:?}");
     assert!(out.contains("status ok"), "{out}");
 }
+
+#[test]
+fn plan_trajectory() {
+    let out = run(env!("CARGO_BIN_EXE_plan_trajectory"));
+    let model = Model::paper();
+    let weight = model.gravity * 0.3;
+    let loads = [LoadSpec { at: model.length, force: weight, moment: Vector3::zeros() }];
+    let (lo, hi) = ([0.14, 0.14, 0.14, 0.26, 0.26, 0.26], [0.18, 0.18, 0.18, 0.35, 0.35, 0.35]);
+    for i in 0..3 {
+        let t = i as f64 / 29.0;
+        let target = Vector3::new(0.19 + t * 0.13, 0.0, 0.11 - t * 0.22);
+        let rods = numbers(&out, &format!("point {} rods [m]:", i + 1));
+        assert!((0..6).all(|k| rods[k] >= lo[k] - 1e-12 && rods[k] <= hi[k] + 1e-12), "{rods:?}");
+        let label = format!("point {} error [m]:", i + 1);
+        let line = out.lines().find(|l| l.starts_with(&label)).expect("an error line");
+        let error: f64 = line[label.len()..].trim().parse().expect("a number");
+        assert!(error <= 1e-10, "{error}");
+        // Independent check: a fresh forward solve of the printed rods reaches the target.
+        let act = model.actuation_from_rod_lengths(&rods).unwrap();
+        let sol = model.solve(&act, &loads, None, None, &SolveOptions::default()).unwrap();
+        assert!((sol.tip_position(&model).unwrap() - target).norm() < 1e-9);
+    }
+}
