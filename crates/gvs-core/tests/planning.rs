@@ -216,4 +216,3 @@ fn bad_settings_are_named() {
     let e = plan_path(&model, &[], &l, model.gravity, &[0.0; 6], &s).unwrap_err();
     assert!(e.to_string().contains("targets"), "{e}");
 }
-
