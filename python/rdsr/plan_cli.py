@@ -229,6 +229,7 @@ def write_plan(
             "energy_J",
             "force_rmse_N",
             "force_spread_N",
+            "stationarity",
             "unreachable_because",
         ],
         [
@@ -245,6 +246,7 @@ def write_plan(
                 float(plan.energy[i]),
                 float(r["rmse"][i]),
                 float(r["spread"][i]),
+                float(plan.stationarity[i]),
                 next(
                     (
                         f"{f['reason']}; {', '.join(f['active_bounds'])}"

@@ -114,6 +114,10 @@ class PathPlan:
         forces: actuator forces, N, shape (k, n_actuators).
         status: per point: "optimal", "stalled", "iteration limit", "no objective" or
             "unreachable".
+        stationarity: per point the first-order optimality measure: the largest change
+            of the objective one trust radius can make to first order on the target
+            inside the bounds ("optimal" when <= 1e-6; inf with an active force, sensor,
+            energy or compliance bound).
         failures: per unreached point a dict (index, reason, coordinates, active_bounds, error).
         settings: the options the planner ran with (plain values).
     """
@@ -133,6 +137,7 @@ class PathPlan:
     forces: NDArray[np.float64]
     status: list[str]
     failures: list[dict[str, Any]]
+    stationarity: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     settings: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -367,6 +372,7 @@ def _path_plan(
         forces=np.full((k, na), np.nan),
         status=[],
         failures=[],
+        stationarity=nan.copy(),
         settings={key: (v.tolist() if isinstance(v, np.ndarray) else v) for key, v in opts.items()},
     )
     for i, p in enumerate(points):
@@ -377,6 +383,7 @@ def _path_plan(
         plan.reached[i] = p["reached"]
         if p["reached"]:
             plan.status.append(p["status"])
+            plan.stationarity[i] = p["stationarity"]
             plan.sensor_lengths[i] = p["sensor_lengths"]
             plan.forces[i] = p["forces"]
             if "lambda" in p:

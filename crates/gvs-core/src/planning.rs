@@ -278,6 +278,12 @@ pub struct PlanPoint {
     pub iterations: (usize, usize),
     /// Starts tried and starts that reached the target.
     pub starts: (usize, usize),
+    /// The first-order optimality measure at the command: the largest change
+    /// of `F` one trust radius can make to first order along the target inside
+    /// the bounds (optimal when at most `optimality_tolerance`; 0 without an
+    /// objective; infinite with an active force, sensor, energy or compliance
+    /// bound, whose multipliers are not estimated).
+    pub stationarity: f64,
 }
 
 /// One point of [`plan_path`]: the command, or why the target was not reached.
@@ -325,6 +331,7 @@ pub struct Planner<'a> {
     probe_lu: DenseLu,
     k_lu: DenseLu,
     gn_iterations: usize,
+    last_stationarity: f64,
 }
 
 fn check_vec(name: &str, v: &[f64], n: usize) -> Result<()> {
@@ -453,6 +460,7 @@ impl<'a> Planner<'a> {
             probe_lu: DenseLu::new(nz),
             k_lu,
             gn_iterations: 0,
+            last_stationarity: 0.0,
         })
     }
 
@@ -1065,6 +1073,7 @@ impl<'a> Planner<'a> {
             status,
             iterations: (self.gn_iterations, opt_it),
             starts,
+            stationarity: self.last_stationarity,
         })
     }
 
@@ -1082,6 +1091,7 @@ impl<'a> Planner<'a> {
         let a_ref = prev.unwrap_or(start).to_vec();
         let (mut a, mut d) = self.restore(start.to_vec(), target, &a_ref, prev)?;
         if self.settings.objective.is_none() {
+            self.last_stationarity = 0.0;
             return Ok((a, d, OptimizationStatus::NoObjective, 0, 0.0));
         }
         let na = a.len();
@@ -1175,6 +1185,7 @@ impl<'a> Planner<'a> {
                 }
             }
         }
+        self.last_stationarity = self.stationarity(&g, &d, &a, prev) * max_trust;
         Ok((a, d, status, it, f))
     }
 }

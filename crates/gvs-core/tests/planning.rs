@@ -159,6 +159,7 @@ fn optimised_commands_beat_the_plain_inverse_on_their_objective() {
         if sense == Sense::Maximize {
             assert_eq!(p.status, OptimizationStatus::Optimal, "{sense:?}");
         }
+        assert!(p.stationarity.is_finite() && p.stationarity >= 0.0, "{}", p.stationarity);
         // Minimising crawls along a bound (docs/planning.md): it stops at its
         // iteration limit and says so, the command still on the target.
         assert!((forward_tip(&model, &p.actuation) - target).norm() < 1e-9);

@@ -194,6 +194,7 @@ fn point_dict<'py>(py: Python<'py>, p: &PathPoint) -> PyResult<Bound<'py, PyDict
             d.set_item("opt_iterations", p.iterations.1)?;
             d.set_item("starts", p.starts.0)?;
             d.set_item("starts_reached", p.starts.1)?;
+            d.set_item("stationarity", p.stationarity)?;
         }
         PathPoint::Unreachable(u) => {
             d.set_item("reached", false)?;
