@@ -269,10 +269,13 @@ def plot_plans(path: Path, plans: dict[str, tuple[PathPlan, dict[str, Any] | Non
     plots = load_plots()
     fig = plots.new_figure(9.0, 9.0)
     axes = [fig.add_subplot(4, 1, i + 1) for i in range(4)]
-    for label, (plan, rep) in plans.items():
+    for n, (label, (plan, rep)) in enumerate(plans.items()):
         k = np.arange(1, len(plan.targets) + 1)
+        style = ("-", "--", ":")[n % 3]  # one line style per plan, one colour per rod
         for j in range(plan.commands.shape[1]):
-            axes[0].plot(k, plan.commands[:, j] * 1e3, "-", lw=1, label=f"{label} rod {j + 1}")
+            axes[0].plot(
+                k, plan.commands[:, j] * 1e3, style, color=f"C{j}", lw=1, label=f"{label} rod {j + 1}"
+            )
         axes[1].plot(k, plan.percent_above_min, "o-", ms=3, label=label)
         if rep is not None:
             axes[2].plot(k, np.asarray(rep["dS"]) * 1e3, "s-", ms=3, label=label)
