@@ -274,7 +274,12 @@ def plot_plans(path: Path, plans: dict[str, tuple[PathPlan, dict[str, Any] | Non
         style = ("-", "--", ":")[n % 3]  # one line style per plan, one colour per rod
         for j in range(plan.commands.shape[1]):
             axes[0].plot(
-                k, plan.commands[:, j] * 1e3, style, color=f"C{j}", lw=1, label=f"{label} rod {j + 1}"
+                k,
+                plan.commands[:, j] * 1e3,
+                style,
+                color=f"C{j}",
+                lw=1,
+                label=f"{label} rod {j + 1}",
             )
         axes[1].plot(k, plan.percent_above_min, "o-", ms=3, label=label)
         if rep is not None:
