@@ -33,6 +33,14 @@ from rdsr._core import (
     UnreachableError,
 )
 from rdsr._core import __version__ as _core_version
+from rdsr.contact import (
+    Contact,
+    ContactComparison,
+    ContactEstimate,
+    ContactEstimator,
+    ContactTracker,
+    compare_contact_models,
+)
 from rdsr.estimation import Estimator, Tracker
 from rdsr.model import BASES, FRAMES, VARIANTS, Basis, Model, PointForce, TipCommand
 
@@ -43,6 +51,11 @@ __all__ = [
     "FRAMES",
     "VARIANTS",
     "Basis",
+    "Contact",
+    "ContactComparison",
+    "ContactEstimate",
+    "ContactEstimator",
+    "ContactTracker",
     "ConvergenceError",
     "Estimate",
     "Estimator",
@@ -55,6 +68,7 @@ __all__ = [
     "Tracker",
     "UnreachableError",
     "__version__",
+    "compare_contact_models",
     "planning",
     "study",
 ]

@@ -38,9 +38,18 @@ def _core_model(model: Model | _core.Model) -> _core.Model:
 
 def _arc_lengths(force_points: ForcePoints, length: float) -> list[float]:
     """Resolves ``"tip"`` and checks each point is a finite number (m)."""
-    points = [force_points] if isinstance(force_points, (str, int, float)) else force_points
+    from rdsr.contact import Contact  # here: rdsr.contact imports this module
+
+    points = (
+        [force_points] if isinstance(force_points, (str, int, float, Contact)) else force_points
+    )
     out: list[float] = []
     for i, p in enumerate(points):
+        if isinstance(p, Contact):
+            raise ValueError(
+                f"force_points[{i}]: {p!r} is a force point at an unknown arc length; "
+                "locate it with rdsr.ContactEstimator (docs/contact.md)"
+            )
         if isinstance(p, str):
             if p != "tip":
                 raise ValueError(
@@ -126,6 +135,9 @@ class Estimator:
             ``"misfit"`` (core default 1e-6; 0 = off).
         observability_threshold: relative information below which a force
             direction counts as unobservable (core default 1e-8).
+        gradient_tolerance: first-order optimality required before an estimate
+            is converged: the distance to the minimum of the local Gauss-Newton
+            model, in posterior standard deviations (core default 1e-3).
 
     Every returned :class:`rdsr.Estimate` carries ``status`` (``"ok"``,
     ``"misfit"``, ``"unobservable"``, ``"bound_active"``): read it before
@@ -154,6 +166,7 @@ class Estimator:
         max_time_s: float | None = None,
         misfit_p_value: float | None = None,
         observability_threshold: float | None = None,
+        gradient_tolerance: float | None = None,
     ) -> None:
         core_model = _core_model(model)
         self._model = model if isinstance(model, Model) else Model(core_model)
@@ -171,6 +184,7 @@ class Estimator:
             max_time_s=max_time_s,
             misfit_p_value=misfit_p_value,
             observability_threshold=observability_threshold,
+            gradient_tolerance=gradient_tolerance,
         )
 
     def estimate(
