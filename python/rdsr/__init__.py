@@ -23,8 +23,15 @@ on demand.
 
 from __future__ import annotations
 
-from rdsr import study
-from rdsr._core import ConvergenceError, Estimate, RobotFileError, Sensitivity, StaticSolution
+from rdsr import planning, study
+from rdsr._core import (
+    ConvergenceError,
+    Estimate,
+    RobotFileError,
+    Sensitivity,
+    StaticSolution,
+    UnreachableError,
+)
 from rdsr._core import __version__ as _core_version
 from rdsr.contact import (
     Contact,
@@ -59,7 +66,9 @@ __all__ = [
     "StaticSolution",
     "TipCommand",
     "Tracker",
+    "UnreachableError",
     "__version__",
     "compare_contact_models",
+    "planning",
     "study",
 ]
