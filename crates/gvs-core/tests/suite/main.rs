@@ -18,6 +18,7 @@ mod newton_convergence;
 mod paper_reference;
 mod paper_robot;
 mod physics;
+mod planning;
 mod quadrature_constants;
 mod references;
 mod robot_file;

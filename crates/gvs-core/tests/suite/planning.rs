@@ -16,7 +16,7 @@ use nalgebra::Vector3;
 const WEIGHT: f64 = 0.3 * 9.81; // N, 300 gf along gravity (global +x)
 
 fn paper() -> Model {
-    Model::from_toml_str(include_str!("../robots/rdsr_2module.toml")).unwrap()
+    Model::from_toml_str(include_str!("../../robots/rdsr_2module.toml")).unwrap()
 }
 
 /// The paper's rod range as length changes: rods 1-3 in 0.14-0.18 m, rods 4-6
@@ -95,7 +95,7 @@ fn unreachable_target_names_the_bounds() {
 
 #[test]
 fn force_controlled_tendons_reach_a_target_in_tension_bounds() {
-    let model = Model::from_toml_str(include_str!("../robots/tendon_3.toml")).unwrap();
+    let model = Model::from_toml_str(include_str!("../../robots/tendon_3.toml")).unwrap();
     let a0 = [2.0, 0.5, 0.5];
     let sol = model.solve(&a0, &[], None, None, &SolveOptions::default()).unwrap();
     let target = sol.tip_position(&model).unwrap();
