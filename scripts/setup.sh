@@ -22,7 +22,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 VENV="$ROOT/.venv"
-PACKAGES=("numpy" "pytest" "ruff" "matplotlib" "maturin>=1.16,<2" "mcap>=1.1" "mcap-ros2-support>=0.5"
+PACKAGES=("numpy" "tomlkit>=0.11" "pytest" "ruff" "matplotlib" "maturin>=1.16,<2" "mcap>=1.1" "mcap-ros2-support>=0.5"
     "pyyaml>=5.1" "jsonschema>=4.18" "foxglove-schemas-protobuf==0.4.0" "rosbags>=0.10" "selenium>=4.10"
     "dask" "distributed" "tqdm>=4.60" "pandas")
 

@@ -6,6 +6,7 @@ pub mod basis;
 pub mod batch;
 pub mod error;
 pub mod estimation;
+pub mod identification;
 pub mod inverse;
 pub mod kinematics;
 pub mod lengths;

@@ -607,6 +607,29 @@ impl Model {
                             (vals, m)
                         }
                     };
+                    let mut section_stiffness = section_stiffness;
+                    if let Some(sc) = &ls.stiffness_scale {
+                        let k = format!("{key}.stiffness_scale");
+                        let groups = [
+                            ("torsion", sc.torsion, &[0usize][..]),
+                            ("bending", sc.bending, &[1, 2][..]),
+                            ("axial", sc.axial, &[3][..]),
+                            ("shear", sc.shear, &[4, 5][..]),
+                        ];
+                        for (name, factor, comps) in groups {
+                            let Some(f) = factor else { continue };
+                            let f = positive(&format!("{k}.{name}"), f)?;
+                            for &c in comps {
+                                section_stiffness[c] = derived(
+                                    &format!("{k}.{name}"),
+                                    &format!("scaled section stiffness {}", ["GJ", "EIy", "EIz", "EA", "GAy", "GAz"][c]),
+                                    section_stiffness[c] * f,
+                                    SCALE_MIN,
+                                    &format!("{name} = {}", num(f)),
+                                )?;
+                            }
+                        }
+                    }
                     if ls.section.is_some() && ls.mass_per_length.is_some() {
                         return Err(Error::robot(
                             format!("{key}.mass_per_length"),
@@ -645,6 +668,7 @@ impl Model {
                         ("stiffness", ls.stiffness.is_some()),
                         ("mass_per_length", ls.mass_per_length.is_some()),
                         ("intervals", ls.intervals.is_some()),
+                        ("stiffness_scale", ls.stiffness_scale.is_some()),
                     ] {
                         if set {
                             return Err(Error::robot(format!("{key}.{field}"), "not allowed on a rigid link"));
@@ -1022,10 +1046,29 @@ impl Model {
     }
 
     fn assemble_stiffness(&self) -> DMatrix<f64> {
+        self.stiffness_with(
+            |li| match &self.links[li].kind {
+                LinkKind::Soft(s) => s.section_stiffness,
+                LinkKind::Rigid(_) => [0.0; 6],
+            },
+            |k| self.actuators[k].rod_bending_stiffness,
+        )
+    }
+
+    /// The generalised stiffness `K` (n x n) this model's bases and quadrature
+    /// give for other section stiffnesses `section(link index)` (`[GJ, EIy,
+    /// EIz, EA, GAy, GAz]`, N m^2 and N; asked for soft links only) and rod
+    /// bending stiffnesses `rod(actuator index)` (N m^2). `K` is linear in
+    /// both: with one entry set to 1 and all others 0 this is the derivative
+    /// of `K` with respect to that entry (identification uses it).
+    pub fn stiffness_with(&self, section: impl Fn(usize) -> [f64; 6], rod: impl Fn(usize) -> f64) -> DMatrix<f64> {
         let mut kmat = DMatrix::zeros(self.n_dof, self.n_dof);
-        let rods: Vec<&Actuator> = self.actuators.iter().filter(|a| a.rod_bending_stiffness != 0.0).collect();
-        for link in &self.links {
+        let rod_values: Vec<f64> = (0..self.actuators.len()).map(&rod).collect();
+        let rods: Vec<(&Actuator, f64)> =
+            self.actuators.iter().zip(rod_values).filter(|(_, r)| *r != 0.0).collect();
+        for (li, link) in self.links.iter().enumerate() {
             let LinkKind::Soft(s) = &link.kind else { continue };
+            let section_stiffness = section(li);
             // Split at rod ends inside the link so Sigma is constant on each piece.
             let mut cuts = vec![link.start, link.start + link.length];
             for a in &self.actuators {
@@ -1051,9 +1094,8 @@ impl Model {
                 let (a, b) = (piece[0], piece[1]);
                 // `section_stiffness_at` over the rods only (zero terms do not change the sum).
                 let mid = 0.5 * (a + b);
-                let r: f64 =
-                    rods.iter().filter(|a| a.start <= mid && mid <= a.end).map(|a| a.rod_bending_stiffness).sum();
-                let mut sig = s.section_stiffness;
+                let r: f64 = rods.iter().filter(|(a, _)| a.start <= mid && mid <= a.end).map(|(_, r)| r).sum();
+                let mut sig = section_stiffness;
                 sig[1] += r;
                 sig[2] += r;
                 for (t, w) in nodes.iter().zip(&weights) {

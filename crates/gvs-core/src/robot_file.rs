@@ -28,6 +28,8 @@
 //!             poisson_ratio = 0.5, density = 1070.0 }
 //! # or: stiffness = { GJ = .., EIy = .., EIz = .., EA = .., GAy = .., GAz = .. } and
 //! #     mass_per_length = ..
+//! # optional factors on that stiffness (e.g. fitted by `rdsr identify`), each default 1:
+//! # stiffness_scale = { bending = 1.0, torsion = 1.0, axial = 1.0, shear = 1.0 }
 //!
 //! [[links]]
 //! name = "connector"
@@ -154,6 +156,31 @@ pub struct LinkSpec {
     /// Rigid: mass, kg, lumped at the middle.
     #[cfg_attr(feature = "robot-file", serde(default))]
     pub mass: Option<f64>,
+    /// Soft: factors on the section stiffness (from `section` or `stiffness`),
+    /// e.g. fitted by identification; absent = all 1.
+    #[cfg_attr(feature = "robot-file", serde(default))]
+    pub stiffness_scale: Option<StiffnessScaleSpec>,
+}
+
+/// Dimensionless factors on a soft link's section stiffness, per group of
+/// components (each default 1): they multiply the stiffness the `section` or
+/// `stiffness` table gives, not the rods' contribution.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "robot-file", derive(Deserialize))]
+#[cfg_attr(feature = "robot-file", serde(deny_unknown_fields))]
+pub struct StiffnessScaleSpec {
+    /// Factor on `GJ` (torsion).
+    #[cfg_attr(feature = "robot-file", serde(default))]
+    pub torsion: Option<f64>,
+    /// Factor on `EIy` and `EIz` (bending).
+    #[cfg_attr(feature = "robot-file", serde(default))]
+    pub bending: Option<f64>,
+    /// Factor on `EA` (elongation).
+    #[cfg_attr(feature = "robot-file", serde(default))]
+    pub axial: Option<f64>,
+    /// Factor on `GAy` and `GAz` (shear).
+    #[cfg_attr(feature = "robot-file", serde(default))]
+    pub shear: Option<f64>,
 }
 
 /// Hollow (or solid, `inner_radius = 0`) circular section of an isotropic material.

@@ -76,6 +76,7 @@ fn module(name: &str) -> LinkSpec {
         mass_per_length: None,
         intervals: None,
         mass: None,
+        stiffness_scale: None,
     }
 }
 
@@ -145,6 +146,7 @@ pub fn rdsr_2module() -> RobotSpec {
                 mass_per_length: None,
                 intervals: None,
                 mass: Some(0.0),
+                stiffness_scale: None,
             },
             module("module2"),
         ],

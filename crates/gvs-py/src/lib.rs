@@ -35,6 +35,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyWeakrefReference};
 
 mod estimation;
+mod identification;
 mod pickling;
 mod sensitivity;
 
@@ -229,7 +230,7 @@ fn finite_scalar(name: &str, v: f64) -> PyResult<f64> {
 }
 
 /// Point loads given as (at_m, force (3,), moment (3,)) tuples, global frame.
-fn load_specs(loads: &[Bound<'_, PyAny>]) -> PyResult<Vec<LoadSpec>> {
+pub(crate) fn load_specs(loads: &[Bound<'_, PyAny>]) -> PyResult<Vec<LoadSpec>> {
     let mut specs = Vec::with_capacity(loads.len());
     for (i, l) in loads.iter().enumerate() {
         let (at, force, moment): (f64, Bound<'_, PyAny>, Bound<'_, PyAny>) = l.extract().map_err(|e: PyErr| {
@@ -1102,6 +1103,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(robot_file_with_basis, m)?)?;
     m.add("ConvergenceError", py.get_type::<ConvergenceError>())?;
     estimation::register(m)?;
+    identification::register(m)?;
     sensitivity::register(m)?;
     pickling::register(m)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;

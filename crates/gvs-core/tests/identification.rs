@@ -1,0 +1,101 @@
+//! Identification derivatives: the implicit-function derivatives of the
+//! predicted point positions and sensor lengths with respect to every kind of
+//! model parameter, against central finite differences of full forward solves.
+
+use gvs_core::identification::{Identification, Sample, Target};
+use gvs_core::robot_file::{ArcLength, MassSpec};
+use gvs_core::{LoadSpec, SolveOptions, Workspace};
+use nalgebra::Vector3;
+
+fn tight() -> SolveOptions {
+    SolveOptions { tolerance: 1e-14, length_tolerance: 1e-15, ..SolveOptions::default() }
+}
+
+#[test]
+fn derivatives_match_central_differences() {
+    let mut spec = gvs_core::robots::rdsr_2module();
+    spec.masses.push(MassSpec { at: ArcLength::Metres(0.25), mass: 0.02 });
+    spec.links[1].mass = Some(0.01);
+    let fit: Vec<String> = [
+        "bending",
+        "axial.module2",
+        "density.module1",
+        "density.module2",
+        "mass.connector",
+        "point_mass.0",
+        "rod_modulus",
+        "nominal_length.rod2",
+        "nominal_length.rod5",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let id = Identification::new(spec, &fit).unwrap();
+    let v0 = id.initial_values();
+    assert_eq!(v0, vec![1.0, 1.0, 1070.0, 1070.0, 0.01, 0.02, 10e9, 0.16, 0.32]);
+    // The tied bending factor sets both modules.
+    assert_eq!(id.parameters()[0].targets.len(), 2);
+    assert!(matches!(id.parameters()[7].targets[0], Target::NominalLength { actuator: 1 }));
+
+    let readings = [0.155, 0.163, 0.162, 0.31, 0.325, 0.322];
+    let loads = [
+        LoadSpec { at: 0.338, force: Vector3::new(1.5, 0.3, -0.2), moment: Vector3::zeros() },
+        LoadSpec { at: 0.2, force: Vector3::new(0.5, 0.0, 0.1), moment: Vector3::zeros() },
+    ];
+    let points = [0.1, 0.25, 0.338];
+    let sample = Sample { readings: &readings, loads: &loads, points: &points };
+    let pm = id.model_at(&v0).unwrap();
+    let mut ws = Workspace::new(&pm.model);
+    let base = pm.predict(&mut ws, &sample, None, &tight(), true).unwrap();
+    assert_eq!(base.point_derivatives.shape(), (9, fit.len()));
+    assert_eq!(base.sensor_derivatives.shape(), (18, fit.len()));
+    for (j, name) in fit.iter().enumerate() {
+        let h = 1e-5 * v0[j].abs().max(1e-3);
+        let eval = |v: f64| {
+            let mut vals = v0.clone();
+            vals[j] = v;
+            let pm = id.model_at(&vals).unwrap();
+            let mut ws = Workspace::new(&pm.model);
+            pm.predict(&mut ws, &sample, Some(&base.solution), &tight(), false).unwrap()
+        };
+        let (p, m) = (eval(v0[j] + h), eval(v0[j] - h));
+        let mut fd_points = Vec::new();
+        for i in 0..points.len() {
+            fd_points.extend(((p.points[i] - m.points[i]) / (2.0 * h)).iter().copied());
+        }
+        let fd_sensors: Vec<f64> =
+            p.sensor_lengths.iter().zip(&m.sensor_lengths).map(|(a, b)| (a - b) / (2.0 * h)).collect();
+        for (what, fd, ana) in [
+            ("points", fd_points, base.point_derivatives.column(j).iter().copied().collect::<Vec<_>>()),
+            ("sensors", fd_sensors, base.sensor_derivatives.column(j).iter().copied().collect::<Vec<_>>()),
+        ] {
+            let scale = fd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            assert!(scale > 0.0, "{name}: {what} do not depend on the parameter");
+            let err = fd.iter().zip(&ana).fold(0.0f64, |a, (f, x)| a.max((f - x).abs()));
+            // Central differences: O(h^2) truncation plus solver tolerance / h; 1e-6 of the block.
+            assert!(err <= 1e-6 * scale, "{name} {what}: |analytic - FD| = {err:e}, block scale {scale:e}");
+        }
+    }
+}
+
+#[test]
+fn parameter_names_are_checked() {
+    let spec = gvs_core::robots::rdsr_2module();
+    let err = |names: &[&str]| {
+        let fit: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+        Identification::new(spec.clone(), &fit).unwrap_err().to_string()
+    };
+    // The paper basis has no shear or torsion strain: their stiffness is not in the model.
+    assert!(err(&["shear"]).contains("no soft link has an active shear strain"), "{}", err(&["shear"]));
+    assert!(err(&["torsion.module1"]).contains("no active torsion strain"));
+    assert!(err(&["bending.connector"]).contains("rigid"));
+    assert!(err(&["nominal_length"]).contains("name the rod"));
+    assert!(err(&["nominal_length.rod9"]).contains("no actuator \"rod9\""));
+    assert!(err(&["stiffness"]).contains("unknown kind"));
+    assert!(err(&["bending", "bending.module1"]).contains("already set"));
+    assert!(err(&["point_mass.0"]).contains("has 0 [[masses]]"));
+    // A value the robot file refuses is the robot file's error.
+    let id = Identification::new(spec, &["bending".to_string()]).unwrap();
+    let e = id.model_at(&[-1.0]).unwrap_err().to_string();
+    assert!(e.contains("stiffness_scale.bending"), "{e}");
+}
