@@ -1053,6 +1053,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_quiet(rep)
     rep.set_defaults(func=_reproduce)
     _add_view(sub)
+    from rdsr.cli_identify import add_parser as _add_identify
+
+    _add_identify(sub, _input_file, _positive, _add_force)
     return parser
 
 

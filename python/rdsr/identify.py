@@ -244,14 +244,20 @@ def _loss(z: NDArray[np.float64], loss: Loss, k: float) -> tuple[NDArray[np.floa
 class Identifiability:
     """What the data determine.
 
+    The Jacobian of the weighted residuals is scaled by each parameter's typical
+    magnitude (its start value, or 0.1 rad, 10 mm, 100 g where that is 0): a
+    combination ``v_k`` (a right singular vector) then has the standard deviation
+    ``sqrt(chi2_reduced) / s_k`` in units of those magnitudes.
+
     Attributes:
-        singular_values: of the Jacobian with unit-norm columns (weighted residuals), descending.
+        singular_values: of the scaled Jacobian, descending.
         condition: largest over smallest singular value.
         directions: (n_params, n_params) right singular vectors as columns, same order.
-        undetermined: the combinations whose singular value is below ``rtol`` of the
-            largest, each ``(singular value, {name: coefficient})`` (coefficients
-            above 0.1 in magnitude, unit-norm columns' scaling).
+        undetermined: the combinations whose std exceeds ``rtol`` (relative), each
+            ``(std, {name: coefficient})`` (coefficients above 0.1 in magnitude).
         names: parameter names.
+        rtol: the relative std above which a combination counts as not determined.
+        scales: the typical magnitudes used.
     """
 
     singular_values: NDArray[np.float64]
@@ -260,19 +266,22 @@ class Identifiability:
     undetermined: list[tuple[float, dict[str, float]]]
     names: list[str]
     rtol: float
+    scales: NDArray[np.float64]
 
     def report(self) -> str:
         """A text report."""
         lines = [
-            f"singular values of the column-normalised Jacobian ({len(self.names)} parameters): "
+            f"singular values of the scaled Jacobian ({len(self.names)} parameters): "
             + ", ".join(f"{s:.3g}" for s in self.singular_values),
             f"condition number: {self.condition:.3g}",
         ]
         if not self.undetermined:
-            lines.append(f"every parameter combination is determined (all singular values >= {self.rtol:g} x largest)")
+            lines.append(
+                f"every parameter combination is determined (each std <= {self.rtol:g} of the parameters' scales)"
+            )
         for s, combo in self.undetermined:
             terms = " ".join(f"{c:+.2f} {n}" for n, c in sorted(combo.items(), key=lambda t: -abs(t[1])))
-            lines.append(f"NOT determined (singular value {s:.2e}): {terms}")
+            lines.append(f"NOT determined (relative std {s:.2g}): {terms}")
         return "\n".join(lines)
 
 
@@ -332,6 +341,25 @@ class IdentificationResult:
     _n_model: int = 0
     _sensor_names: list[str] = field(default_factory=list)
     _rest_lengths: NDArray[np.float64] | None = None
+    _model_names: list[str] = field(default_factory=list)
+    _problem_args: dict[str, Any] = field(default_factory=dict)
+    _layout_obj: _Layout | None = None
+
+    def predict(self, data: IdentificationData, *, fitted: bool = True) -> dict[str, Any]:
+        """Predictions for ``data`` at the fitted (or, ``fitted=False``, the start) values:
+        ``ok`` (N,), ``positions`` (N, P, 3) m in the measuring frame, ``sensors`` (N, n_sensors) m
+        (gains and offsets applied)."""
+        core = _core.Identification(self._robot_text, self._model_names)
+        prob = _Problem(core, self._layout(), data, **self._problem_args)
+        return prob.predict(self.values if fitted else self.start, False, warm=False)
+
+    def error_stats(self, data: IdentificationData, *, fitted: bool = True) -> ErrorStats:
+        """Tip and sensor errors (mm) of the fitted (or start) model on ``data``."""
+        return _stats(self.predict(data, fitted=fitted), data, data.sensors is not None)
+
+    def _layout(self) -> _Layout:
+        assert self._layout_obj is not None
+        return self._layout_obj
 
     def table(self, truth: Mapping[str, float] | None = None) -> str:
         """The parameter table (with a truth column and a within-3-std check if given)."""
@@ -562,18 +590,29 @@ def _stats(pred: dict[str, Any], data: IdentificationData, use_sensors: bool) ->
     )
 
 
-def _identifiability(jac: NDArray[np.float64], names: list[str], rtol: float) -> Identifiability:
-    norms = np.linalg.norm(jac, axis=0)
-    js = jac / np.where(norms > 0, norms, 1.0)
+_UNIT_SCALE = {"rad": 0.1, "m": 0.01, "kg": 0.1, "1": 1.0}
+
+
+def _scales(theta0: NDArray[np.float64], units: list[str]) -> NDArray[np.float64]:
+    """Typical magnitude of each parameter: its start value, or a unit default when that is 0
+    (0.1 rad, 10 mm, 100 g)."""
+    return np.array([abs(v) if v != 0.0 else _UNIT_SCALE.get(u, 1.0) for v, u in zip(theta0, units)])
+
+
+def _identifiability(
+    jac: NDArray[np.float64], names: list[str], scales: NDArray[np.float64], chi2: float, rtol: float
+) -> Identifiability:
+    js = jac * scales[None, :]
     _, s, vt = np.linalg.svd(js, full_matrices=False)
-    s_max = float(s[0]) if s.size else 0.0
     und: list[tuple[float, dict[str, float]]] = []
     for k, sv in enumerate(s):
-        if sv < rtol * s_max:
+        # std of the combination v_k (in units of the parameters' scales)
+        std_k = math.sqrt(max(chi2, 1e-300)) / sv if sv > 0 else float("inf")
+        if std_k > rtol:
             v = vt[k]
-            und.append((float(sv), {names[i]: float(v[i]) for i in range(len(names)) if abs(v[i]) > 0.1}))
-    cond = s_max / float(s[-1]) if s.size and s[-1] > 0 else float("inf")
-    return Identifiability(s, cond, vt.T, und, names, rtol)
+            und.append((std_k, {names[i]: float(v[i]) for i in range(len(names)) if abs(v[i]) > 0.1}))
+    cond = float(s[0] / s[-1]) if s.size and s[-1] > 0 else float("inf")
+    return Identifiability(s, cond, vt.T, und, names, rtol, scales)
 
 
 def _robot_text_of(robot: str | Any) -> tuple[str, str]:
@@ -604,7 +643,7 @@ def identify(
     seed: int = 0,
     max_iterations: int = 50,
     tolerance: float = 1e-10,
-    rtol_identifiable: float = 1e-3,
+    rtol_identifiable: float = 0.1,
     source: str = "",
 ) -> IdentificationResult:
     """Fits the parameters ``fit`` of ``robot`` to ``data`` (module docs).
@@ -624,8 +663,8 @@ def identify(
         test_fraction: share of the samples held out (random, ``seed``) for the test errors.
         max_iterations: LM iterations.
         tolerance: convergence on the relative cost decrease and on the step (in stds).
-        rtol_identifiable: singular values below this share of the largest mark a
-            combination as not determined.
+        rtol_identifiable: a parameter combination whose std exceeds this share of
+            the parameters' typical magnitudes counts as not determined (:class:`Identifiability`).
         source: a description of the data for the calibrated file's comments.
 
     Raises:
@@ -719,21 +758,30 @@ def identify(
     theta = theta0.copy()
     cost, r, jac, n_res = prob.residuals(theta, pred, True)
     assert jac is not None
+    # LM in scaled coordinates theta / sc (moduli in Pa and offsets in m side by side).
+    sc = _scales(theta0, units)
     lam = 1e-3
     converged = False
     message = "iteration limit reached"
     it = 0
     for it in range(1, max_iterations + 1):
-        a = jac.T @ jac
-        g = jac.T @ r
+        js = jac * sc[None, :]
+        a = js.T @ js
+        g = js.T @ r
         dg = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
         stepped = False
-        while lam < 1e16:
+        while lam < 1e10:
             try:
-                delta = np.linalg.solve(a + lam * np.diag(dg), -g)
+                delta_s = np.linalg.solve(a + lam * np.diag(dg), -g)
             except np.linalg.LinAlgError:
                 lam *= 10.0
                 continue
+            delta = delta_s * sc
+            predicted = -(2.0 * g @ delta_s + delta_s @ a @ delta_s)
+            if predicted <= tolerance * max(cost, 1.0) and lam <= 1e-2:
+                converged = True
+                message = "predicted cost decrease below tolerance"
+                break
             trial = theta + delta
             try:
                 tp = prob.predict(trial, True)
@@ -744,7 +792,6 @@ def identify(
                 lam *= 10.0
                 continue
             c_t, r_t, j_t, _ = prob.residuals(trial, tp, True)
-            predicted = -(2.0 * g @ delta + delta @ a @ delta)
             if c_t < cost:
                 core.commit()
                 decrease = cost - c_t
@@ -753,27 +800,31 @@ def identify(
                 lam = max(lam / 3.0, 1e-12)
                 stepped = True
                 cov_diag = np.diag(np.linalg.pinv(a))
-                step_std = np.max(np.abs(delta) / np.sqrt(np.maximum(cov_diag, 1e-300)))
+                step_std = np.max(np.abs(delta_s) / np.sqrt(np.maximum(cov_diag, 1e-300)))
                 if decrease <= tolerance * max(cost, 1.0) or step_std < 1e-6 or predicted <= 0:
                     converged = True
                     message = "cost decrease and step below tolerance"
                 break
             lam *= 4.0
+        if converged:
+            break
         if not stepped:
             converged = True
             message = "no step decreases the cost (at a minimum to working precision)"
         if converged:
             break
-    a = jac.T @ jac
+    js = jac * sc[None, :]
+    a = js.T @ js
     n_par = len(theta)
     dof = max(n_res - n_par, 1)
     chi2 = cost / dof
     try:
-        cov = np.linalg.inv(a) * chi2
+        cov_s = np.linalg.inv(a) * chi2
     except np.linalg.LinAlgError:
-        cov = np.linalg.pinv(a) * chi2
+        cov_s = np.linalg.pinv(a) * chi2
+    cov = cov_s * np.outer(sc, sc)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    ident = _identifiability(jac[: jac.shape[0] - len(prob.priors)], names, rtol_identifiable)
+    ident = _identifiability(jac[: jac.shape[0] - len(prob.priors)], names, _scales(theta0, units), chi2, rtol_identifiable)
     after_fit = _stats(pred, fit_data, prob.use_sensors)
     errors: dict[str, dict[str, ErrorStats]] = {"fit": {"before": before_fit, "after": after_fit}}
     if len(test_idx):
@@ -788,7 +839,7 @@ def identify(
         errors["test"] = {"before": nan, "after": nan}
     _, rot, t = prob.camera(theta)
     rest = robot_sensor_rest_lengths(model)
-    return IdentificationResult(
+    result = IdentificationResult(
         names=names,
         units=units,
         start=theta0,
@@ -814,7 +865,20 @@ def identify(
         _n_model=layout.n_model,
         _sensor_names=list(sensor_names),
         _rest_lengths=np.array([rest[s] for s in sensor_names]),
+        _model_names=model_names,
+        _problem_args={
+            "r0": r0,
+            "t0": t0,
+            "position_noise": position_noise,
+            "sensor_noise": sensor_noise,
+            "use_sensors": use_sensors,
+            "loss": loss,
+            "loss_scale": loss_scale,
+            "priors": prior_map,
+        },
+        _layout_obj=layout,
     )
+    return result
 
 
 # ------------------------------------------------------- calibrated file ----
