@@ -85,7 +85,9 @@ def main() -> int:
     ap.add_argument("--configs", type=int, default=500, help="random configurations (x 4 weights)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out-dir", default=None, help="write files and run the CLI on them")
-    ap.add_argument("--skip-design", action="store_true", help="skip the paper-design identifiability")
+    ap.add_argument(
+        "--skip-design", action="store_true", help="skip the paper-design identifiability"
+    )
     args = ap.parse_args()
 
     start_text = paper_robot_text()
@@ -94,7 +96,9 @@ def main() -> int:
     readings, loads, labels = experiment(model, args.configs, args.seed)
     r_cam, t_cam = camera_truth()
     gains = np.array([GAINS.get(s, 1.0) for s in model.sensor_names])
-    clean, ok = simulate(true_text, readings, loads, [model.length], camera=(r_cam, t_cam), sensor_gain=gains)
+    clean, ok = simulate(
+        true_text, readings, loads, [model.length], camera=(r_cam, t_cam), sensor_gain=gains
+    )
     rng = np.random.default_rng(args.seed + 1)
     noisy = IdentificationData(
         readings=clean.readings,
@@ -104,9 +108,15 @@ def main() -> int:
         sensors=clean.sensors + rng.normal(0.0, SENSOR_NOISE, clean.sensors.shape),
         load_gf=labels[ok],
     )
-    print(f"simulated {len(noisy)} samples ({int(np.count_nonzero(~ok))} configurations failed to solve and were dropped)")
-    print(f"noise: camera {POSITION_NOISE * 1e3:g} mm per coordinate, sensors {SENSOR_NOISE * 1e3:g} mm")
-    print("machine: 2 cores shared with other agents' builds and tests (loaded); timings are wall times\n")
+    print(
+        f"simulated {len(noisy)} samples ({int(np.count_nonzero(~ok))} configurations failed to solve and were dropped)"
+    )
+    print(
+        f"noise: camera {POSITION_NOISE * 1e3:g} mm per coordinate, sensors {SENSOR_NOISE * 1e3:g} mm"
+    )
+    print(
+        "machine: 2 cores shared with other agents' builds and tests (loaded); timings are wall times\n"
+    )
 
     fit = ["bending", "rod_modulus", "density", "camera", "sensor_gain"]
     t0 = time.perf_counter()
@@ -131,7 +141,9 @@ def main() -> int:
     print(res.report(truth))
     n_in = sum(abs(res.values[i] - truth[n]) <= 3 * res.std[i] for i, n in enumerate(res.names))
     print(f"\n{n_in} of {len(res.names)} parameters within 3 std of the truth")
-    print(f"fit of {len(res.fit_index)} samples ({len(res.names)} parameters): {wall:.1f} s wall (loaded machine)")
+    print(
+        f"fit of {len(res.fit_index)} samples ({len(res.names)} parameters): {wall:.1f} s wall (loaded machine)"
+    )
     clean_test = clean.subset(res.test_index)
     e_clean = res.error_stats(clean_test)
     e_clean0 = res.error_stats(clean_test, fitted=False)
@@ -146,7 +158,9 @@ def main() -> int:
     )
 
     if not args.skip_design:
-        print("\n--- identifiability of the paper's experiment design (tip from an RGB-D camera, sensors read) ---")
+        print(
+            "\n--- identifiability of the paper's experiment design (tip from an RGB-D camera, sensors read) ---"
+        )
         wide = [
             "bending",
             "axial",
@@ -158,7 +172,14 @@ def main() -> int:
             "sensor_gain",
             "sensor_offset",
         ]
-        d = identify(start_text, noisy, wide, position_noise=POSITION_NOISE, sensor_noise=SENSOR_NOISE, max_iterations=30)
+        d = identify(
+            start_text,
+            noisy,
+            wide,
+            position_noise=POSITION_NOISE,
+            sensor_noise=SENSOR_NOISE,
+            max_iterations=30,
+        )
         rel = d.std / np.maximum(np.abs(d.values), 1e-12)
         print(f"{'parameter':<24} {'value':>12} {'std':>10} {'rel std':>9}")
         for i, n in enumerate(d.names):
@@ -168,8 +189,15 @@ def main() -> int:
         d2 = identify(
             start_text,
             noisy,
-            ["bending", "axial", "density", "rod_modulus", "mass.connector",
-             *[f"nominal_length.{a}" for a in model.actuator_names], "camera"],
+            [
+                "bending",
+                "axial",
+                "density",
+                "rod_modulus",
+                "mass.connector",
+                *[f"nominal_length.{a}" for a in model.actuator_names],
+                "camera",
+            ],
             position_noise=POSITION_NOISE,
             use_sensors=False,
             max_iterations=30,
@@ -190,11 +218,29 @@ def main() -> int:
         write_identification_csv(log, model, noisy, force=True)
         out = os.path.join(args.out_dir, "calibrated.toml")
         cmd = [
-            sys.executable, "-m", "rdsr", "identify", "--robot", start_path, "--log", log,
-            "--fit", *fit, "--out", out, "--force",
-            "--position-noise", str(POSITION_NOISE), "--sensor-noise", str(SENSOR_NOISE),
+            sys.executable,
+            "-m",
+            "rdsr",
+            "identify",
+            "--robot",
+            start_path,
+            "--log",
+            log,
+            "--fit",
+            *fit,
+            "--out",
+            out,
+            "--force",
+            "--position-noise",
+            str(POSITION_NOISE),
+            "--sensor-noise",
+            str(SENSOR_NOISE),
         ]
-        print("\n$ rdsr identify --robot start.toml --log experiment.csv --fit " + " ".join(fit) + " --out calibrated.toml ...")
+        print(
+            "\n$ rdsr identify --robot start.toml --log experiment.csv --fit "
+            + " ".join(fit)
+            + " --out calibrated.toml ..."
+        )
         t1 = time.perf_counter()
         rc = subprocess.call(cmd)
         print(f"rdsr identify exit code {rc}, {time.perf_counter() - t1:.1f} s wall")

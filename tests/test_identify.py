@@ -13,7 +13,15 @@ import tomlkit
 
 from rdsr import _core
 from rdsr.cli import main
-from rdsr.identify import IdentificationData, _Layout, _Problem, _split, identify, rotation, simulate
+from rdsr.identify import (
+    IdentificationData,
+    _Layout,
+    _Problem,
+    _split,
+    identify,
+    rotation,
+    simulate,
+)
 from rdsr.logs.identification import read_identification_csv, write_identification_csv
 from rdsr.model import Model, paper_robot_text
 
@@ -79,9 +87,19 @@ def _problem(fit: list[str], data: IdentificationData) -> tuple[_Problem, np.nda
 
 def test_every_derivative_matches_central_differences() -> None:
     readings, loads, _ = _experiment(2, seed=3)
-    data, ok = simulate(TEXT, readings[[1, 3, 6]], [loads[i] for i in (1, 3, 6)], [0.2, MODEL.length])
+    data, ok = simulate(
+        TEXT, readings[[1, 3, 6]], [loads[i] for i in (1, 3, 6)], [0.2, MODEL.length]
+    )
     assert ok.all()
-    fit = ["bending", "density", "rod_modulus", "nominal_length.rod4", "camera", "sensor_gain.S3", "sensor_offset.S7"]
+    fit = [
+        "bending",
+        "density",
+        "rod_modulus",
+        "nominal_length.rod4",
+        "camera",
+        "sensor_gain.S3",
+        "sensor_offset.S7",
+    ]
     prob, theta = _problem(fit, data)
     base = prob.predict(theta, True, warm=False)
     for j, name in enumerate(prob.layout.names):
@@ -99,7 +117,9 @@ def test_every_derivative_matches_central_differences() -> None:
                 continue
             err = np.max(np.abs(fd - ana))
             # central differences of converged solves: truncation O(h^2) + tolerance / h
-            assert err <= 1e-5 * scale, f"{name} {key}: |analytic - FD| = {err:.3e}, scale {scale:.3e}"
+            assert err <= 1e-5 * scale, (
+                f"{name} {key}: |analytic - FD| = {err:.3e}, scale {scale:.3e}"
+            )
 
 
 def _noisy(clean: IdentificationData, labels: np.ndarray, seed: int) -> IdentificationData:
@@ -119,22 +139,43 @@ def _noisy(clean: IdentificationData, labels: np.ndarray, seed: int) -> Identifi
 def synthetic() -> tuple[IdentificationData, IdentificationData]:
     readings, loads, labels = _experiment(30, seed=11)
     gains = np.array([GAINS.get(s, 1.0) for s in MODEL.sensor_names])
-    clean, ok = simulate(_truth_text(), readings, loads, [MODEL.length], camera=(CAM_R, CAM_T), sensor_gain=gains)
+    clean, ok = simulate(
+        _truth_text(), readings, loads, [MODEL.length], camera=(CAM_R, CAM_T), sensor_gain=gains
+    )
     assert ok.all()
     return clean, _noisy(clean, labels, seed=12)
 
 
-FIT = ["bending", "rod_modulus", "density", "camera", "sensor_gain.S2", "sensor_gain.S14", "sensor_gain.S5"]
+FIT = [
+    "bending",
+    "rod_modulus",
+    "density",
+    "camera",
+    "sensor_gain.S2",
+    "sensor_gain.S14",
+    "sensor_gain.S5",
+]
 
 
-def test_synthetic_round_trip(synthetic: tuple[IdentificationData, IdentificationData], tmp_path: Path) -> None:
+def test_synthetic_round_trip(
+    synthetic: tuple[IdentificationData, IdentificationData], tmp_path: Path
+) -> None:
     clean, noisy = synthetic
     res = identify(TEXT, noisy, FIT, position_noise=1e-3, sensor_noise=5e-5, loss="linear")
     assert res.converged, res.message
     w = CAM_R  # truth of the camera rotation vector: log of R
     th = math.acos((np.trace(w) - 1) / 2)
-    wv = np.array([w[2, 1] - w[1, 2], w[0, 2] - w[2, 0], w[1, 0] - w[0, 1]]) / (2 * math.sin(th)) * th
-    truth = dict(zip(["camera.rx", "camera.ry", "camera.rz", "camera.x", "camera.y", "camera.z"], [*wv, *CAM_T]))
+    wv = (
+        np.array([w[2, 1] - w[1, 2], w[0, 2] - w[2, 0], w[1, 0] - w[0, 1]])
+        / (2 * math.sin(th))
+        * th
+    )
+    truth = dict(
+        zip(
+            ["camera.rx", "camera.ry", "camera.rz", "camera.x", "camera.y", "camera.z"],
+            [*wv, *CAM_T],
+        )
+    )
     truth.update({"bending": 1.3, "rod_modulus": 7e9, "density": 1177.0})
     truth.update({"sensor_gain.S2": 1.1, "sensor_gain.S14": 0.9, "sensor_gain.S5": 1.0})
     z = np.array([abs(res.values[i] - truth[n]) / res.std[i] for i, n in enumerate(res.names)])
@@ -161,12 +202,16 @@ def test_synthetic_round_trip(synthetic: tuple[IdentificationData, Identificatio
     Model.from_toml_str(text)
 
 
-def test_robust_loss_resists_outliers(synthetic: tuple[IdentificationData, IdentificationData]) -> None:
+def test_robust_loss_resists_outliers(
+    synthetic: tuple[IdentificationData, IdentificationData],
+) -> None:
     _, noisy = synthetic
     pos = noisy.positions.copy()
     bad = np.arange(0, len(noisy), 12)  # 10 of 120 samples 40 mm off
     pos[bad, :, 1] += 0.04
-    out = IdentificationData(noisy.readings, noisy.loads, noisy.points_at, pos, noisy.sensors, noisy.load_gf)
+    out = IdentificationData(
+        noisy.readings, noisy.loads, noisy.points_at, pos, noisy.sensors, noisy.load_gf
+    )
     fit = ["bending", "camera.translation"]
     kw = {"use_sensors": False, "test_fraction": 0.0}
     lin = identify(_truth_text(), out, fit, loss="linear", camera=(CAM_R, np.zeros(3)), **kw)
@@ -180,7 +225,13 @@ def test_robust_loss_resists_outliers(synthetic: tuple[IdentificationData, Ident
 def test_prior_pins_a_parameter(synthetic: tuple[IdentificationData, IdentificationData]) -> None:
     _, noisy = synthetic
     sub = noisy.subset(np.arange(40))
-    res = identify(TEXT, sub, ["bending", "density", "camera"], priors={"density": (1000.0, 1e-3)}, use_sensors=False)
+    res = identify(
+        TEXT,
+        sub,
+        ["bending", "density", "camera"],
+        priors={"density": (1000.0, 1e-3)},
+        use_sensors=False,
+    )
     assert res.values[1] == pytest.approx(1000.0, abs=0.01)
     assert res.std[1] < 1.5e-3  # the prior std, the data add little
 
@@ -191,13 +242,22 @@ def test_identifiability_flags_what_the_data_cannot_determine(
     _, noisy = synthetic
     sub = noisy.subset(np.arange(40))
     # axial stiffness: the length-controlled rods set the elongation, so EA does not enter
-    res = identify(_truth_text(), sub, ["bending", "axial"], camera=(CAM_R, CAM_T), use_sensors=False, max_iterations=5)
+    res = identify(
+        _truth_text(),
+        sub,
+        ["bending", "axial"],
+        camera=(CAM_R, CAM_T),
+        use_sensors=False,
+        max_iterations=5,
+    )
     flagged = [c for _, c in res.identifiability.undetermined]
     assert any(abs(c.get("axial", 0.0)) > 0.99 for c in flagged), res.identifiability.report()
     assert not any("bending" in c and abs(c["bending"]) > 0.5 for c in flagged)
 
 
-def test_cli_identify(synthetic: tuple[IdentificationData, IdentificationData], tmp_path: Path) -> None:
+def test_cli_identify(
+    synthetic: tuple[IdentificationData, IdentificationData], tmp_path: Path
+) -> None:
     _, noisy = synthetic
     robot = tmp_path / "start.toml"
     robot.write_text(TEXT, encoding="utf-8")
@@ -206,18 +266,49 @@ def test_cli_identify(synthetic: tuple[IdentificationData, IdentificationData], 
     back = read_identification_csv(log, MODEL)
     np.testing.assert_array_equal(back.positions, noisy.positions)
     np.testing.assert_array_equal(back.readings, noisy.readings)
-    assert back.loads[3][0][0] == MODEL.length and np.allclose(back.loads[3][0][1], noisy.loads[3][0][1])
+    assert back.loads[3][0][0] == MODEL.length and np.allclose(
+        back.loads[3][0][1], noisy.loads[3][0][1]
+    )
     out = tmp_path / "cal.toml"
-    argv = ["identify", "--robot", str(robot), "--log", str(log), "--fit", *FIT, "--out", str(out),
-            "--sensor-noise", "5e-5", "--loss", "linear"]
+    argv = [
+        "identify",
+        "--robot",
+        str(robot),
+        "--log",
+        str(log),
+        "--fit",
+        *FIT,
+        "--out",
+        str(out),
+        "--sensor-noise",
+        "5e-5",
+        "--loss",
+        "linear",
+    ]
     assert main(argv) == 0
     first = identify(TEXT, noisy, FIT, sensor_noise=5e-5, loss="linear")
-    cal = _core.Identification(out.read_text(encoding="utf-8"), ["bending", "rod_modulus", "density"])
+    cal = _core.Identification(
+        out.read_text(encoding="utf-8"), ["bending", "rod_modulus", "density"]
+    )
     np.testing.assert_allclose(cal.initial_values(), first.values[:3], rtol=1e-9)
     assert main(argv) == 2  # exists, no --force
     assert main([*argv, "--force"]) == 0
-    assert main(["identify", "--robot", str(robot), "--log", str(log), "--fit", "stiffness", "--out",
-                 str(tmp_path / "x.toml")]) == 2
+    assert (
+        main(
+            [
+                "identify",
+                "--robot",
+                str(robot),
+                "--log",
+                str(log),
+                "--fit",
+                "stiffness",
+                "--out",
+                str(tmp_path / "x.toml"),
+            ]
+        )
+        == 2
+    )
 
 
 def test_bad_input_is_named() -> None:

@@ -15,29 +15,76 @@ import os
 from typing import Any, Callable
 
 
-def add_parser(sub: Any, input_file: Callable[[str], str], positive: Callable[[str], float],
-               add_force: Callable[[argparse.ArgumentParser], None]) -> None:
+def add_parser(
+    sub: Any,
+    input_file: Callable[[str], str],
+    positive: Callable[[str], float],
+    add_force: Callable[[argparse.ArgumentParser], None],
+) -> None:
     """Adds the ``identify`` sub-command to ``sub`` (the CLI's sub-parsers)."""
-    p = sub.add_parser("identify", help="fit robot-file parameters (stiffness, density, offsets, camera, sensor gains) to a log")
-    p.add_argument("--robot", required=True, type=input_file, metavar="FILE", help="robot file (TOML): the start values")
-    p.add_argument("--log", required=True, type=input_file, metavar="LOG.csv",
-                   help="experiments, identification CSV layout (docs/identification.md)")
-    p.add_argument("--fit", required=True, nargs="+", metavar="PARAM",
-                   help="parameters: bending[.LINK] torsion axial shear density[.LINK] mass.LINK point_mass.N "
-                        "rod_modulus[.ROD] nominal_length.ROD camera[.rotation|.translation|.rx..z] "
-                        "sensor_gain[.S] sensor_offset[.S]")
+    p = sub.add_parser(
+        "identify",
+        help="fit robot-file parameters (stiffness, density, offsets, camera, sensor gains) to a log",
+    )
+    p.add_argument(
+        "--robot",
+        required=True,
+        type=input_file,
+        metavar="FILE",
+        help="robot file (TOML): the start values",
+    )
+    p.add_argument(
+        "--log",
+        required=True,
+        type=input_file,
+        metavar="LOG.csv",
+        help="experiments, identification CSV layout (docs/identification.md)",
+    )
+    p.add_argument(
+        "--fit",
+        required=True,
+        nargs="+",
+        metavar="PARAM",
+        help="parameters: bending[.LINK] torsion axial shear density[.LINK] mass.LINK point_mass.N "
+        "rod_modulus[.ROD] nominal_length.ROD camera[.rotation|.translation|.rx..z] "
+        "sensor_gain[.S] sensor_offset[.S]",
+    )
     p.add_argument("--out", required=True, metavar="FILE.toml", help="the calibrated robot file")
     p.add_argument("--report", metavar="FILE.txt", help="also write the report here")
-    p.add_argument("--prior", action="append", default=[], metavar="NAME=MEAN,STD",
-                   help="Gaussian prior on a fitted parameter (repeatable)")
-    p.add_argument("--position-noise", type=positive, default=1e-3, metavar="M",
-                   help="std of a measured position coordinate, m (default 1e-3)")
-    p.add_argument("--sensor-noise", type=positive, default=1e-4, metavar="M",
-                   help="std of a measured sensor length change, m (default 1e-4)")
+    p.add_argument(
+        "--prior",
+        action="append",
+        default=[],
+        metavar="NAME=MEAN,STD",
+        help="Gaussian prior on a fitted parameter (repeatable)",
+    )
+    p.add_argument(
+        "--position-noise",
+        type=positive,
+        default=1e-3,
+        metavar="M",
+        help="std of a measured position coordinate, m (default 1e-3)",
+    )
+    p.add_argument(
+        "--sensor-noise",
+        type=positive,
+        default=1e-4,
+        metavar="M",
+        help="std of a measured sensor length change, m (default 1e-4)",
+    )
     p.add_argument("--no-sensors", action="store_true", help="fit the positions only")
-    p.add_argument("--loss", choices=("linear", "huber", "cauchy"), default="huber", help="robust loss (default huber)")
-    p.add_argument("--loss-scale", type=positive, default=3.0, metavar="K", help="in noise stds (default 3)")
-    p.add_argument("--test-fraction", type=float, default=0.2, metavar="F", help="held-out share (default 0.2)")
+    p.add_argument(
+        "--loss",
+        choices=("linear", "huber", "cauchy"),
+        default="huber",
+        help="robust loss (default huber)",
+    )
+    p.add_argument(
+        "--loss-scale", type=positive, default=3.0, metavar="K", help="in noise stds (default 3)"
+    )
+    p.add_argument(
+        "--test-fraction", type=float, default=0.2, metavar="F", help="held-out share (default 0.2)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the test split (default 0)")
     add_force(p)
     p.set_defaults(func=run)
@@ -67,7 +114,9 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {args.out}: expected a .toml file")
     check_output(args.out, inputs=[args.robot, args.log], force=args.force, flag="--out")
     if args.report:
-        check_output(args.report, inputs=[args.robot, args.log, args.out], force=args.force, flag="--report")
+        check_output(
+            args.report, inputs=[args.robot, args.log, args.out], force=args.force, flag="--report"
+        )
     model = Model.from_toml(args.robot)
     data = read_identification_csv(args.log, model)
     res = identify(

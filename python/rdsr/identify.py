@@ -48,13 +48,13 @@ from numpy.typing import ArrayLike, NDArray
 from rdsr import _core
 
 __all__ = [
+    "MEASUREMENT_KINDS",
+    "MODEL_KINDS",
+    "Identifiability",
     "IdentificationData",
     "IdentificationResult",
-    "Identifiability",
     "identify",
     "simulate",
-    "MODEL_KINDS",
-    "MEASUREMENT_KINDS",
 ]
 
 #: Parameter kinds that enter the equilibrium (fitted through the Rust core).
@@ -106,13 +106,17 @@ class IdentificationData:
     def __post_init__(self) -> None:
         self.readings = np.asarray(self.readings, dtype=float)
         if self.readings.ndim != 2:
-            raise ValueError(f"readings: expected shape (N, n_actuators), got {self.readings.shape}")
+            raise ValueError(
+                f"readings: expected shape (N, n_actuators), got {self.readings.shape}"
+            )
         n = self.readings.shape[0]
         if not np.all(np.isfinite(self.readings)):
             raise ValueError("readings: must be finite (drop samples with a missing reading)")
         if len(self.loads) != n:
             raise ValueError(f"loads: expected {n} lists (one per sample), got {len(self.loads)}")
-        self.loads = [[(float(a), np.asarray(f, dtype=float).reshape(3)) for a, f in ls] for ls in self.loads]
+        self.loads = [
+            [(float(a), np.asarray(f, dtype=float).reshape(3)) for a, f in ls] for ls in self.loads
+        ]
         self.points_at = np.atleast_1d(np.asarray(self.points_at, dtype=float))
         self.positions = np.asarray(self.positions, dtype=float)
         p = self.points_at.shape[0]
@@ -121,10 +125,16 @@ class IdentificationData:
         if self.sensors is not None:
             self.sensors = np.asarray(self.sensors, dtype=float)
             if self.sensors.ndim != 2 or self.sensors.shape[0] != n:
-                raise ValueError(f"sensors: expected shape ({n}, n_sensors), got {self.sensors.shape}")
+                raise ValueError(
+                    f"sensors: expected shape ({n}, n_sensors), got {self.sensors.shape}"
+                )
         if self.load_gf is None:
             self.load_gf = np.array(
-                [round(sum(float(np.linalg.norm(f)) for _, f in ls) / G0 * 1000.0) for ls in self.loads], dtype=float
+                [
+                    round(sum(float(np.linalg.norm(f)) for _, f in ls) / G0 * 1000.0)
+                    for ls in self.loads
+                ],
+                dtype=float,
             )
         else:
             self.load_gf = np.asarray(self.load_gf, dtype=float).reshape(n)
@@ -186,7 +196,9 @@ class _Layout:
     offset: list[int]
 
 
-def _split(fit: Sequence[str], sensor_names: Sequence[str]) -> tuple[list[str], list[tuple[str, str, int]]]:
+def _split(
+    fit: Sequence[str], sensor_names: Sequence[str]
+) -> tuple[list[str], list[tuple[str, str, int]]]:
     """Model names (for the core) and measurement entries (kind, name, index)."""
     model: list[str] = []
     meas: list[tuple[str, str, int]] = []
@@ -208,7 +220,9 @@ def _split(fit: Sequence[str], sensor_names: Sequence[str]) -> tuple[list[str], 
             elif target in sensor_names:
                 meas.append((kind, name, list(sensor_names).index(target)))
             else:
-                raise ValueError(f"fit: parameter {name!r}: no sensor {target!r}; sensors are {list(sensor_names)}")
+                raise ValueError(
+                    f"fit: parameter {name!r}: no sensor {target!r}; sensors are {list(sensor_names)}"
+                )
         else:
             model.append(name)
     seen: set[str] = set()
@@ -222,7 +236,9 @@ def _split(fit: Sequence[str], sensor_names: Sequence[str]) -> tuple[list[str], 
 # ------------------------------------------------------------------ loss ----
 
 
-def _loss(z: NDArray[np.float64], loss: Loss, k: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _loss(
+    z: NDArray[np.float64], loss: Loss, k: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``rho(z)`` and ``rho'(z)`` of squared normalised residual norms ``z``."""
     if loss == "linear":
         return z, np.ones_like(z)
@@ -280,7 +296,9 @@ class Identifiability:
                 f"every parameter combination is determined (each std <= {self.rtol:g} of the parameters' scales)"
             )
         for s, combo in self.undetermined:
-            terms = " ".join(f"{c:+.2f} {n}" for n, c in sorted(combo.items(), key=lambda t: -abs(t[1])))
+            terms = " ".join(
+                f"{c:+.2f} {n}" for n, c in sorted(combo.items(), key=lambda t: -abs(t[1]))
+            )
             lines.append(f"NOT determined (relative std {s:.2g}): {terms}")
         return "\n".join(lines)
 
@@ -390,7 +408,9 @@ class IdentificationResult:
         for s in ("fit", "test"):
             for w in ("before", "after"):
                 e = self.errors[s][w]
-                per = "  ".join(f"{g:g}: {a:.2f}/{b:.2f}" for g, (a, b) in sorted(e.per_load.items()))
+                per = "  ".join(
+                    f"{g:g}: {a:.2f}/{b:.2f}" for g, (a, b) in sorted(e.per_load.items())
+                )
                 lines.append(
                     f"{s:<5} {w:<7} {e.n:>5} {e.tip_mean_mm:>9.3f} {e.tip_max_mm:>9.3f} "
                     f"{e.sensor_mean_mm:>10.4f} {e.sensor_max_mm:>9.4f}  {per}"
@@ -416,7 +436,9 @@ class IdentificationResult:
                 self.identifiability.report(),
                 "",
                 "measuring frame -> base (p_base = R p + t): R = "
-                + np.array2string(self.camera_rotation, precision=6, separator=", ").replace("\n", "")
+                + np.array2string(self.camera_rotation, precision=6, separator=", ").replace(
+                    "\n", ""
+                )
                 + ", t = "
                 + np.array2string(self.camera_translation, precision=6, separator=", "),
             ]
@@ -464,18 +486,27 @@ class _Problem:
         self.priors = [(layout.names.index(n), m, s) for n, (m, s) in priors.items()]
         self.evaluations = 0
 
-    def camera(self, theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def camera(
+        self, theta: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """(w, R, t) of the measuring frame -> base transform."""
         c = np.array([theta[i] if i >= 0 else 0.0 for i in self.layout.camera])
         w, t = c[:3], self.t0 + c[3:]
         return w, self.r0 @ rotation(w), t
 
-    def predict(self, theta: NDArray[np.float64], derivatives: bool, warm: bool = True) -> dict[str, Any]:
+    def predict(
+        self, theta: NDArray[np.float64], derivatives: bool, warm: bool = True
+    ) -> dict[str, Any]:
         """Predicted measurements (measuring frame) and their derivatives."""
         lay = self.layout
         self.evaluations += 1
         out = self.core.evaluate(
-            theta[: lay.n_model], self.data.readings, self.loads, self.data.points_at, derivatives, warm
+            theta[: lay.n_model],
+            self.data.readings,
+            self.loads,
+            self.data.points_at,
+            derivatives,
+            warm,
         )
         ok = np.asarray(out["ok"], dtype=bool)
         w, rot, t = self.camera(theta)
@@ -596,11 +627,17 @@ _UNIT_SCALE = {"rad": 0.1, "m": 0.01, "kg": 0.1, "1": 1.0}
 def _scales(theta0: NDArray[np.float64], units: list[str]) -> NDArray[np.float64]:
     """Typical magnitude of each parameter: its start value, or a unit default when that is 0
     (0.1 rad, 10 mm, 100 g)."""
-    return np.array([abs(v) if v != 0.0 else _UNIT_SCALE.get(u, 1.0) for v, u in zip(theta0, units)])
+    return np.array(
+        [abs(v) if v != 0.0 else _UNIT_SCALE.get(u, 1.0) for v, u in zip(theta0, units)]
+    )
 
 
 def _identifiability(
-    jac: NDArray[np.float64], names: list[str], scales: NDArray[np.float64], chi2: float, rtol: float
+    jac: NDArray[np.float64],
+    names: list[str],
+    scales: NDArray[np.float64],
+    chi2: float,
+    rtol: float,
 ) -> Identifiability:
     js = jac * scales[None, :]
     _, s, vt = np.linalg.svd(js, full_matrices=False)
@@ -610,7 +647,9 @@ def _identifiability(
         std_k = math.sqrt(max(chi2, 1e-300)) / sv if sv > 0 else float("inf")
         if std_k > rtol:
             v = vt[k]
-            und.append((std_k, {names[i]: float(v[i]) for i in range(len(names)) if abs(v[i]) > 0.1}))
+            und.append(
+                (std_k, {names[i]: float(v[i]) for i in range(len(names)) if abs(v[i]) > 0.1})
+            )
     cond = float(s[0] / s[-1]) if s.size and s[-1] > 0 else float("inf")
     return Identifiability(s, cond, vt.T, und, names, rtol, scales)
 
@@ -679,7 +718,11 @@ def identify(
         raise ValueError(f"fit: a parameter is given twice in {list(fit)}")
     if not (0.0 <= test_fraction < 1.0):
         raise ValueError(f"test_fraction: expected 0 <= value < 1, got {test_fraction}")
-    for nm, v in (("position_noise", position_noise), ("sensor_noise", sensor_noise), ("loss_scale", loss_scale)):
+    for nm, v in (
+        ("position_noise", position_noise),
+        ("sensor_noise", sensor_noise),
+        ("loss_scale", loss_scale),
+    ):
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"{nm}: expected a finite number > 0, got {v}")
     _loss(np.zeros(1), loss, loss_scale)
@@ -689,9 +732,13 @@ def identify(
     model = Model.from_toml_str(text)
     sensor_names = model.sensor_names
     if data.readings.shape[1] != model.n_actuators:
-        raise ValueError(f"data.readings: expected {model.n_actuators} columns (one per actuator), got {data.readings.shape[1]}")
+        raise ValueError(
+            f"data.readings: expected {model.n_actuators} columns (one per actuator), got {data.readings.shape[1]}"
+        )
     if data.sensors is not None and data.sensors.shape[1] != len(sensor_names):
-        raise ValueError(f"data.sensors: expected {len(sensor_names)} columns (one per sensor), got {data.sensors.shape[1]}")
+        raise ValueError(
+            f"data.sensors: expected {len(sensor_names)} columns (one per sensor), got {data.sensors.shape[1]}"
+        )
     model_names, meas = _split(fit, sensor_names)
     core = _core.Identification(text, model_names)
     names = list(core.names)
@@ -715,7 +762,9 @@ def identify(
             off[i] = j
             units.append("m")
             start_meas.append(0.0)
-    if (any(g >= 0 for g in gain) or any(o >= 0 for o in off)) and (data.sensors is None or not use_sensors):
+    if (any(g >= 0 for g in gain) or any(o >= 0 for o in off)) and (
+        data.sensors is None or not use_sensors
+    ):
         raise ValueError("fit: sensor gains or offsets need data.sensors and use_sensors=True")
     layout = _Layout(names, units, len(core.names), list(core.keys), cam, gain, off)
     theta0 = np.concatenate([np.asarray(core.initial_values(), dtype=float), start_meas])
@@ -739,7 +788,19 @@ def identify(
     test_data = data.subset(test_idx)
 
     def problem(d: IdentificationData, core_obj: Any) -> _Problem:
-        return _Problem(core_obj, layout, d, r0, t0, position_noise, sensor_noise, use_sensors, loss, loss_scale, prior_map)
+        return _Problem(
+            core_obj,
+            layout,
+            d,
+            r0,
+            t0,
+            position_noise,
+            sensor_noise,
+            use_sensors,
+            loss,
+            loss_scale,
+            prior_map,
+        )
 
     prob = problem(fit_data, core)
     pred = prob.predict(theta0, True, warm=False)
@@ -752,7 +813,9 @@ def identify(
         core.reset()
         pred = prob.predict(theta0, True, warm=False)
     if len(fit_idx) == 0:
-        raise ValueError("data: no sample could be solved at the start values (see the robot file and readings)")
+        raise ValueError(
+            "data: no sample could be solved at the start values (see the robot file and readings)"
+        )
     before_fit = _stats(pred, fit_data, prob.use_sensors)
     core.commit()
     theta = theta0.copy()
@@ -824,7 +887,13 @@ def identify(
         cov_s = np.linalg.pinv(a) * chi2
     cov = cov_s * np.outer(sc, sc)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    ident = _identifiability(jac[: jac.shape[0] - len(prob.priors)], names, _scales(theta0, units), chi2, rtol_identifiable)
+    ident = _identifiability(
+        jac[: jac.shape[0] - len(prob.priors)],
+        names,
+        _scales(theta0, units),
+        chi2,
+        rtol_identifiable,
+    )
     after_fit = _stats(pred, fit_data, prob.use_sensors)
     errors: dict[str, dict[str, ErrorStats]] = {"fit": {"before": before_fit, "after": after_fit}}
     if len(test_idx):
@@ -914,7 +983,7 @@ def _calibrated_text(res: IdentificationResult) -> str:
         try:
             old = item.trivia.comment.lstrip("# ") if hasattr(item, "trivia") else ""
             item.comment(f"{note}; {old}" if old and not old.startswith("fitted") else note)
-        except Exception:  # noqa: BLE001 - a comment is a courtesy; the value is set
+        except Exception:
             pass
     # Sensor gains and offsets folded into the calibration: y_true = (y_meas - o) / g.
     folded: list[str] = []
@@ -922,7 +991,11 @@ def _calibrated_text(res: IdentificationResult) -> str:
     assert res._rest_lengths is not None
     for i, sname in enumerate(res._sensor_names):
         gi = res.names.index(f"sensor_gain.{sname}") if f"sensor_gain.{sname}" in res.names else -1
-        oi = res.names.index(f"sensor_offset.{sname}") if f"sensor_offset.{sname}" in res.names else -1
+        oi = (
+            res.names.index(f"sensor_offset.{sname}")
+            if f"sensor_offset.{sname}" in res.names
+            else -1
+        )
         if gi < 0 and oi < 0:
             continue
         g = float(res.values[gi]) if gi >= 0 else 1.0
@@ -934,7 +1007,9 @@ def _calibrated_text(res: IdentificationResult) -> str:
             cal["a"] = a / g
             cal["b"] = b / g
             cal["c"] = (c - o / float(res._rest_lengths[i])) / g
-            sensor["calibration"].comment(f"fitted gain {g:.6g}, offset {o:.3e} m folded in (was a={a}, b={b}, c={c})")
+            sensor["calibration"].comment(
+                f"fitted gain {g:.6g}, offset {o:.3e} m folded in (was a={a}, b={b}, c={c})"
+            )
             folded.append(sname)
         else:
             unfolded.append(sname)
@@ -945,7 +1020,9 @@ def _calibrated_text(res: IdentificationResult) -> str:
         "Fitted values (std from the covariance scaled by the reduced chi-square):",
     ]
     for j, n in enumerate(res.names):
-        lines.append(f"  {n} = {res.values[j]:.8g} +- {res.std[j]:.3g} {res.units[j]} (start {res.start[j]:.8g})")
+        lines.append(
+            f"  {n} = {res.values[j]:.8g} +- {res.std[j]:.3g} {res.units[j]} (start {res.start[j]:.8g})"
+        )
     e = res.errors
     lines.append(
         f"Tip error, test set: mean {e['test']['before'].tip_mean_mm:.3f} -> {e['test']['after'].tip_mean_mm:.3f} mm, "
@@ -954,7 +1031,9 @@ def _calibrated_text(res: IdentificationResult) -> str:
     if folded:
         lines.append(f"Sensor gains/offsets folded into the calibration of: {', '.join(folded)}.")
     if unfolded:
-        lines.append(f"Sensors without a calibration table (gain/offset NOT applied here): {', '.join(unfolded)}.")
+        lines.append(
+            f"Sensors without a calibration table (gain/offset NOT applied here): {', '.join(unfolded)}."
+        )
     if any(n.startswith("camera.") for n in res.names):
         r = res.camera_rotation
         t = res.camera_translation
@@ -993,7 +1072,11 @@ def simulate(
     pts = np.atleast_1d(np.asarray(points_at, dtype=float))
     out = core.evaluate(np.zeros(0), readings, lt, pts, False, False)
     ok = np.asarray(out["ok"], dtype=bool)
-    r, t = (np.eye(3), np.zeros(3)) if camera is None else (np.asarray(camera[0], float), np.asarray(camera[1], float))
+    r, t = (
+        (np.eye(3), np.zeros(3))
+        if camera is None
+        else (np.asarray(camera[0], float), np.asarray(camera[1], float))
+    )
     rng = np.random.default_rng(seed)
     pm = (out["points"] - t) @ r
     pm = pm + rng.normal(0.0, position_noise, pm.shape) if position_noise > 0 else pm

@@ -46,7 +46,9 @@ def _point(label: str, length: float, where: str) -> float:
     try:
         x = float(label)
     except ValueError:
-        raise LogError(f"{where}: point {label!r} is neither 'tip' nor an arc length in m") from None
+        raise LogError(
+            f"{where}: point {label!r} is neither 'tip' nor an arc length in m"
+        ) from None
     if not (math.isfinite(x) and 0.0 <= x <= length + 1e-12):
         raise LogError(f"{where}: point {label!r} lies outside the backbone [0, {length}] m")
     return x
@@ -79,7 +81,9 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
         raise LogError(f"{p}: missing actuator columns {missing} (robot {model.name!r})")
     present_s = [s for s in sens if s in header]
     if present_s and len(present_s) != len(sens):
-        raise LogError(f"{p}: sensor columns must be all or none; missing {[s for s in sens if s not in header]}")
+        raise LogError(
+            f"{p}: sensor columns must be all or none; missing {[s for s in sens if s not in header]}"
+        )
     forces: dict[str, dict[str, int]] = {}
     positions: dict[str, dict[str, int]] = {}
     for j, h in enumerate(header):
@@ -92,7 +96,9 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
     for what, d in (("force", forces), ("position", positions)):
         for lab, comps in d.items():
             if sorted(comps) != ["x", "y", "z"]:
-                raise LogError(f"{p}: {what} columns of point {lab!r} must be x, y and z; got {sorted(comps)}")
+                raise LogError(
+                    f"{p}: {what} columns of point {lab!r} must be x, y and z; got {sorted(comps)}"
+                )
     if not positions:
         raise LogError(f"{p}: no measured positions (columns px_<p>, py_<p>, pz_<p>)")
     length = model.length
@@ -108,9 +114,13 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
         try:
             return float(cell)
         except ValueError:
-            raise LogError(f"{p}: line {i + 1}, column {header[j]!r}: {cell!r} is not a number") from None
+            raise LogError(
+                f"{p}: line {i + 1}, column {header[j]!r}: {cell!r} is not a number"
+            ) from None
 
-    readings = np.array([[num(i, header.index(a)) for a in acts] for i in range(1, n + 1)]).reshape(n, len(acts))
+    readings = np.array([[num(i, header.index(a)) for a in acts] for i in range(1, n + 1)]).reshape(
+        n, len(acts)
+    )
     bad = np.flatnonzero(~np.all(np.isfinite(readings), axis=1))
     if bad.size:
         raise LogError(f"{p}: line {bad[0] + 2}: an actuator reading is missing or not finite")
@@ -128,12 +138,19 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
         loads.append(ls)
     sensors = None
     if present_s:
-        sensors = np.array([[num(i, header.index(s)) for s in sens] for i in range(1, n + 1)]).reshape(n, len(sens))
+        sensors = np.array(
+            [[num(i, header.index(s)) for s in sens] for i in range(1, n + 1)]
+        ).reshape(n, len(sens))
     load_gf = None
     if "load_gf" in header:
         load_gf = np.array([num(i, header.index("load_gf")) for i in range(1, n + 1)])
     return IdentificationData(
-        readings=readings, loads=loads, points_at=pts, positions=pos, sensors=sensors, load_gf=load_gf
+        readings=readings,
+        loads=loads,
+        points_at=pts,
+        positions=pos,
+        sensors=sensors,
+        load_gf=load_gf,
     )
 
 
