@@ -109,13 +109,16 @@ def main() -> int:
         load_gf=labels[ok],
     )
     print(
-        f"simulated {len(noisy)} samples ({int(np.count_nonzero(~ok))} configurations failed to solve and were dropped)"
+        f"simulated {len(noisy)} samples ({int(np.count_nonzero(~ok))} configurations "
+        f"failed to solve and were dropped)"
     )
     print(
-        f"noise: camera {POSITION_NOISE * 1e3:g} mm per coordinate, sensors {SENSOR_NOISE * 1e3:g} mm"
+        f"noise: camera {POSITION_NOISE * 1e3:g} mm per coordinate, "
+        f"sensors {SENSOR_NOISE * 1e3:g} mm"
     )
     print(
-        "machine: 2 cores shared with other agents' builds and tests (loaded); timings are wall times\n"
+        "machine: 2 cores shared with other agents' builds and tests (loaded); timings are "
+        "wall times\n"
     )
 
     fit = ["bending", "rod_modulus", "density", "camera", "sensor_gain"]
@@ -142,24 +145,28 @@ def main() -> int:
     n_in = sum(abs(res.values[i] - truth[n]) <= 3 * res.std[i] for i, n in enumerate(res.names))
     print(f"\n{n_in} of {len(res.names)} parameters within 3 std of the truth")
     print(
-        f"fit of {len(res.fit_index)} samples ({len(res.names)} parameters): {wall:.1f} s wall (loaded machine)"
+        f"fit of {len(res.fit_index)} samples ({len(res.names)} parameters): {wall:.1f} s "
+        f"wall (loaded machine)"
     )
     clean_test = clean.subset(res.test_index)
     e_clean = res.error_stats(clean_test)
     e_clean0 = res.error_stats(clean_test, fitted=False)
     expected = POSITION_NOISE * math.sqrt(8.0 / math.pi) * 1e3
     print(
-        f"test set against the noise-free truth: tip error mean {e_clean0.tip_mean_mm:.3f} -> {e_clean.tip_mean_mm:.3f} mm, "
+        f"test set against the noise-free truth: tip error mean {e_clean0.tip_mean_mm:.3f} "
+        f"-> {e_clean.tip_mean_mm:.3f} mm, "
         f"max {e_clean0.tip_max_mm:.3f} -> {e_clean.tip_max_mm:.3f} mm"
     )
     print(
-        f"noise floor of the measured tip error (mean of |3-D N(0, {POSITION_NOISE * 1e3:g} mm^2 I)|) = {expected:.3f} mm; "
+        f"noise floor of the measured tip error (mean of |3-D N(0, {POSITION_NOISE * 1e3:g} "
+        f"mm^2 I)|) = {expected:.3f} mm; "
         f"test set after: {res.errors['test']['after'].tip_mean_mm:.3f} mm"
     )
 
     if not args.skip_design:
         print(
-            "\n--- identifiability of the paper's experiment design (tip from an RGB-D camera, sensors read) ---"
+            "\n--- identifiability of the paper's experiment design (tip from an RGB-D "
+            "camera, sensors read) ---"
         )
         wide = [
             "bending",

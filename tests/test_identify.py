@@ -190,7 +190,7 @@ def test_synthetic_round_trip(
     assert abs(after.tip_mean_mm - floor) < 0.35, res.error_table()
     assert res.errors["test"]["before"].tip_mean_mm > 5.0
     assert res.error_stats(clean.subset(res.test_index)).tip_mean_mm < 0.6
-    # The calibrated robot file: fitted values set, comments kept, gains folded into the calibration.
+    # The calibrated robot file: fitted values set, comments kept, gains folded in the calibration.
     text = res.robot_text()
     assert "ASSUMPTION: connector mass 0" in text and "CALIBRATED by rdsr identify" in text
     cal = _core.Identification(text, ["bending", "rod_modulus", "density"])

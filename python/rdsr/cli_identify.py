@@ -24,7 +24,8 @@ def add_parser(
     """Adds the ``identify`` sub-command to ``sub`` (the CLI's sub-parsers)."""
     p = sub.add_parser(
         "identify",
-        help="fit robot-file parameters (stiffness, density, offsets, camera, sensor gains) to a log",
+        help="fit robot-file parameters (stiffness, density, offsets, camera, sensor gains) "
+        "to a log",
     )
     p.add_argument(
         "--robot",

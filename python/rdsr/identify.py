@@ -210,7 +210,8 @@ def _split(
                 comps = (target,) if target in _CAMERA else None
             if comps is None:
                 raise ValueError(
-                    f"fit: parameter {name!r}: expected camera, camera.rotation, camera.translation "
+                    f"fit: parameter {name!r}: expected camera, camera.rotation, "
+                    f"camera.translation "
                     f"or camera.<one of {list(_CAMERA)}>"
                 )
             meas.extend(("camera", f"camera.{c}", _CAMERA.index(c)) for c in comps)
@@ -221,7 +222,8 @@ def _split(
                 meas.append((kind, name, list(sensor_names).index(target)))
             else:
                 raise ValueError(
-                    f"fit: parameter {name!r}: no sensor {target!r}; sensors are {list(sensor_names)}"
+                    f"fit: parameter {name!r}: no sensor {target!r}; sensors are "
+                    f"{list(sensor_names)}"
                 )
         else:
             model.append(name)
@@ -293,7 +295,8 @@ class Identifiability:
         ]
         if not self.undetermined:
             lines.append(
-                f"every parameter combination is determined (each std <= {self.rtol:g} of the parameters' scales)"
+                f"every parameter combination is determined (each std <= {self.rtol:g} of "
+                f"the parameters' scales)"
             )
         for s, combo in self.undetermined:
             terms = " ".join(
@@ -402,7 +405,8 @@ class IdentificationResult:
     def error_table(self) -> str:
         """Tip and sensor errors before and after, on the fit and test sets (mm)."""
         lines = [
-            f"{'set':<5} {'when':<7} {'n':>5} {'tip mean':>9} {'tip max':>9} {'sens mean':>10} {'sens max':>9}  "
+            f"{'set':<5} {'when':<7} {'n':>5} {'tip mean':>9} {'tip max':>9} "
+            f"{'sens mean':>10} {'sens max':>9}  "
             "per load (gf: tip mean/max)"
         ]
         for s in ("fit", "test"):
@@ -423,13 +427,15 @@ class IdentificationResult:
         return "\n".join(
             [
                 f"identification {status}: {self.message}; {self.iterations} iterations, "
-                f"{self.evaluations} evaluations, {self.elapsed_s:.1f} s; reduced chi-square {self.chi2_reduced:.3f}; "
+                f"{self.evaluations} evaluations, {self.elapsed_s:.1f} s; reduced "
+                f"chi-square {self.chi2_reduced:.3f}; "
                 f"{len(self.fit_index)} fit samples, {len(self.test_index)} test samples, "
                 f"{len(self.failed)} excluded (forward solve failed at the start)",
                 "",
                 self.table(truth),
                 "",
-                "errors (mm; tip = last measured point, distance; sensors = |length change error|):",
+                "errors (mm; tip = last measured point, distance; sensors = |length change "
+                "error|):",
                 self.error_table(),
                 "",
                 "identifiability:",
@@ -711,7 +717,7 @@ def identify(
         rdsr.RobotFileError: the robot file is invalid.
     """
     t_start = time.perf_counter()
-    text, src = _robot_text_of(robot)
+    text, _ = _robot_text_of(robot)
     if not fit:
         raise ValueError("fit: name at least one parameter")
     if len(set(fit)) != len(fit):
@@ -733,11 +739,13 @@ def identify(
     sensor_names = model.sensor_names
     if data.readings.shape[1] != model.n_actuators:
         raise ValueError(
-            f"data.readings: expected {model.n_actuators} columns (one per actuator), got {data.readings.shape[1]}"
+            f"data.readings: expected {model.n_actuators} columns (one per actuator), got "
+            f"{data.readings.shape[1]}"
         )
     if data.sensors is not None and data.sensors.shape[1] != len(sensor_names):
         raise ValueError(
-            f"data.sensors: expected {len(sensor_names)} columns (one per sensor), got {data.sensors.shape[1]}"
+            f"data.sensors: expected {len(sensor_names)} columns (one per sensor), got "
+            f"{data.sensors.shape[1]}"
         )
     model_names, meas = _split(fit, sensor_names)
     core = _core.Identification(text, model_names)
@@ -781,7 +789,7 @@ def identify(
         t0 = np.asarray(camera[1], dtype=float).reshape(3)
     rng = np.random.default_rng(seed)
     order = rng.permutation(len(data))
-    n_test = int(round(test_fraction * len(data)))
+    n_test = round(test_fraction * len(data))
     test_idx = np.sort(order[:n_test])
     fit_idx = np.sort(order[n_test:])
     fit_data = data.subset(fit_idx)
@@ -827,7 +835,7 @@ def identify(
     converged = False
     message = "iteration limit reached"
     it = 0
-    for it in range(1, max_iterations + 1):
+    for it in range(1, max_iterations + 1):  # noqa: B007 - `it` is reported
         js = jac * sc[None, :]
         a = js.T @ js
         g = js.T @ r
@@ -1016,23 +1024,27 @@ def _calibrated_text(res: IdentificationResult) -> str:
     lines = [
         f"CALIBRATED by rdsr identify on {stamp} from {res.source}",
         f"({len(res.fit_index)} fit samples, {len(res.test_index)} test samples; "
-        f"{'converged' if res.converged else 'NOT CONVERGED'}: {res.message}; reduced chi-square {res.chi2_reduced:.3f}).",
+        f"{'converged' if res.converged else 'NOT CONVERGED'}: {res.message}; reduced "
+        f"chi-square {res.chi2_reduced:.3f}).",
         "Fitted values (std from the covariance scaled by the reduced chi-square):",
     ]
     for j, n in enumerate(res.names):
         lines.append(
-            f"  {n} = {res.values[j]:.8g} +- {res.std[j]:.3g} {res.units[j]} (start {res.start[j]:.8g})"
+            f"  {n} = {res.values[j]:.8g} +- {res.std[j]:.3g} {res.units[j]} (start "
+            f"{res.start[j]:.8g})"
         )
     e = res.errors
     lines.append(
-        f"Tip error, test set: mean {e['test']['before'].tip_mean_mm:.3f} -> {e['test']['after'].tip_mean_mm:.3f} mm, "
+        f"Tip error, test set: mean {e['test']['before'].tip_mean_mm:.3f} -> "
+        f"{e['test']['after'].tip_mean_mm:.3f} mm, "
         f"max {e['test']['before'].tip_max_mm:.3f} -> {e['test']['after'].tip_max_mm:.3f} mm."
     )
     if folded:
         lines.append(f"Sensor gains/offsets folded into the calibration of: {', '.join(folded)}.")
     if unfolded:
         lines.append(
-            f"Sensors without a calibration table (gain/offset NOT applied here): {', '.join(unfolded)}."
+            "Sensors without a calibration table (gain/offset NOT applied here): "
+            f"{', '.join(unfolded)}."
         )
     if any(n.startswith("camera.") for n in res.names):
         r = res.camera_rotation

@@ -82,7 +82,8 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
     present_s = [s for s in sens if s in header]
     if present_s and len(present_s) != len(sens):
         raise LogError(
-            f"{p}: sensor columns must be all or none; missing {[s for s in sens if s not in header]}"
+            f"{p}: sensor columns must be all or none; "
+            f"missing {[s for s in sens if s not in header]}"
         )
     forces: dict[str, dict[str, int]] = {}
     positions: dict[str, dict[str, int]] = {}
