@@ -305,7 +305,10 @@ impl Parameter {
                          name one link (density.LINK)",
                     ));
                 }
-                (links.into_iter().map(|link| Target::Density { link }).collect(), if by_section { "kg/m^3" } else { "kg/m" })
+                (
+                    links.into_iter().map(|link| Target::Density { link }).collect(),
+                    if by_section { "kg/m^3" } else { "kg/m" },
+                )
             }
             "mass" => {
                 let t = target.ok_or_else(|| bad(name, "name the rigid link: mass.LINK"))?;
@@ -317,11 +320,9 @@ impl Parameter {
             }
             "point_mass" => {
                 let t = target.ok_or_else(|| bad(name, "name the mass by its index: point_mass.N"))?;
-                let index: usize = t
-                    .parse()
-                    .ok()
-                    .filter(|&i| i < spec.masses.len())
-                    .ok_or_else(|| bad(name, format!("the file has {} [[masses]]; got index {t:?}", spec.masses.len())))?;
+                let index: usize = t.parse().ok().filter(|&i| i < spec.masses.len()).ok_or_else(|| {
+                    bad(name, format!("the file has {} [[masses]]; got index {t:?}", spec.masses.len()))
+                })?;
                 (vec![Target::PointMass { index }], "kg")
             }
             "rod_modulus" => {
@@ -334,7 +335,8 @@ impl Parameter {
                         vec![k]
                     }
                     None => {
-                        let ks: Vec<usize> = (0..spec.actuators.len()).filter(|&k| spec.actuators[k].rod.is_some()).collect();
+                        let ks: Vec<usize> =
+                            (0..spec.actuators.len()).filter(|&k| spec.actuators[k].rod.is_some()).collect();
                         if ks.is_empty() {
                             return Err(bad(name, "no actuator has a `rod` table (no rod stiffness)"));
                         }

@@ -622,7 +622,10 @@ impl Model {
                             for &c in comps {
                                 section_stiffness[c] = derived(
                                     &format!("{k}.{name}"),
-                                    &format!("scaled section stiffness {}", ["GJ", "EIy", "EIz", "EA", "GAy", "GAz"][c]),
+                                    &format!(
+                                        "scaled section stiffness {}",
+                                        ["GJ", "EIy", "EIz", "EA", "GAy", "GAz"][c]
+                                    ),
                                     section_stiffness[c] * f,
                                     SCALE_MIN,
                                     &format!("{name} = {}", num(f)),
@@ -1064,8 +1067,7 @@ impl Model {
     pub fn stiffness_with(&self, section: impl Fn(usize) -> [f64; 6], rod: impl Fn(usize) -> f64) -> DMatrix<f64> {
         let mut kmat = DMatrix::zeros(self.n_dof, self.n_dof);
         let rod_values: Vec<f64> = (0..self.actuators.len()).map(&rod).collect();
-        let rods: Vec<(&Actuator, f64)> =
-            self.actuators.iter().zip(rod_values).filter(|(_, r)| *r != 0.0).collect();
+        let rods: Vec<(&Actuator, f64)> = self.actuators.iter().zip(rod_values).filter(|(_, r)| *r != 0.0).collect();
         for (li, link) in self.links.iter().enumerate() {
             let LinkKind::Soft(s) = &link.kind else { continue };
             let section_stiffness = section(li);

@@ -17,8 +17,9 @@ fn derivatives_match_central_differences() {
     spec.masses.push(MassSpec { at: ArcLength::Metres(0.25), mass: 0.02 });
     spec.links[1].mass = Some(0.01);
     let fit: Vec<String> = [
-        "bending",
-        "axial.module2",
+        "bending.module1",
+        // (axial stiffness does not enter the paper robot: its length-controlled rods set the elongation)
+        "bending.module2",
         "density.module1",
         "density.module2",
         "mass.connector",
@@ -33,8 +34,8 @@ fn derivatives_match_central_differences() {
     let id = Identification::new(spec, &fit).unwrap();
     let v0 = id.initial_values();
     assert_eq!(v0, vec![1.0, 1.0, 1070.0, 1070.0, 0.01, 0.02, 10e9, 0.16, 0.32]);
-    // The tied bending factor sets both modules.
-    assert_eq!(id.parameters()[0].targets.len(), 2);
+    // The tied rod modulus sets all six rods.
+    assert_eq!(id.parameters()[6].targets.len(), 6);
     assert!(matches!(id.parameters()[7].targets[0], Target::NominalLength { actuator: 1 }));
 
     let readings = [0.155, 0.163, 0.162, 0.31, 0.325, 0.322];
