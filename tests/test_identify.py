@@ -285,7 +285,9 @@ def test_cli_identify(
         "--loss",
         "linear",
     ]
-    assert main(argv) == 0
+    fig = tmp_path / "residuals.png"
+    assert main([*argv, "--figure", str(fig)]) == 0
+    assert fig.stat().st_size > 10_000
     first = identify(TEXT, noisy, FIT, sensor_noise=5e-5, loss="linear")
     cal = _core.Identification(
         out.read_text(encoding="utf-8"), ["bending", "rod_modulus", "density"]

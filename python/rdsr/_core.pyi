@@ -436,6 +436,40 @@ class Tracker:
     def reset(self) -> None:
         """The next sample starts from the zero-force solution."""
 
+@final
+class Identification:
+    """The model side of an identification (rdsr.identify): a robot file and the
+    parameters fitted in it, with batch predictions and exact parameter derivatives."""
+
+    def __init__(self, text: str, fit: list[str]) -> None: ...
+    @property
+    def names(self) -> list[str]:
+        """Parameter names, fit order."""
+    @property
+    def units(self) -> list[str]:
+        """Units of the values."""
+    @property
+    def keys(self) -> list[list[str]]:
+        """Per parameter, the robot-file key paths it sets."""
+    def initial_values(self) -> NDArray[np.float64]:
+        """The values in the robot file, (n_params,)."""
+    def reset(self) -> None:
+        """Forget the stored starts."""
+    def commit(self) -> None:
+        """The last evaluation's solutions become the next evaluation's starts."""
+    def evaluate(
+        self,
+        values: ArrayLike,
+        readings: ArrayLike,
+        loads: list[list[tuple[float, ArrayLike, ArrayLike]]],
+        points_at: ArrayLike,
+        derivatives: bool = True,
+        warm: bool = True,
+        max_time_s: float | None = None,
+    ) -> dict[str, Any]:
+        """Predictions (points (N, P, 3) m global, sensors (N, ns) m) and, with
+        derivatives, d_points (N, P, 3, n_params) and d_sensors (N, ns, n_params)."""
+
 def robot_file_with_basis(text: str, strain: dict[str, int], intervals: int) -> str:
     """The robot file with every soft link's basis replaced (no comments kept)."""
 def _panic_for_test() -> None:

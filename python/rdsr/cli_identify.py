@@ -53,6 +53,9 @@ def add_parser(
     p.add_argument("--out", required=True, metavar="FILE.toml", help="the calibrated robot file")
     p.add_argument("--report", metavar="FILE.txt", help="also write the report here")
     p.add_argument(
+        "--figure", metavar="FILE.png", help="figure of the residuals before and after (matplotlib)"
+    )
+    p.add_argument(
         "--prior",
         action="append",
         default=[],
@@ -114,6 +117,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.out.lower().endswith(".toml"):
         raise ValueError(f"--out {args.out}: expected a .toml file")
     check_output(args.out, inputs=[args.robot, args.log], force=args.force, flag="--out")
+    if args.figure and not args.figure.lower().endswith(".png"):
+        raise ValueError(f"--figure {args.figure}: expected a .png file")
+    if args.figure:
+        check_output(
+            args.figure, inputs=[args.robot, args.log, args.out], force=args.force, flag="--figure"
+        )
     if args.report:
         check_output(
             args.report, inputs=[args.robot, args.log, args.out], force=args.force, flag="--report"
@@ -144,4 +153,11 @@ def run(args: argparse.Namespace) -> int:
             f.write(report + "\n")
     print(report)
     print(f"wrote {args.out}")
+    if args.figure:
+        from rdsr.plot_support import PlotsUnavailable, load_plots
+
+        try:
+            print(f"wrote {load_plots().identification_residuals(res, data, args.figure)}")
+        except PlotsUnavailable as e:
+            print(f"rdsr: {e}")
     return 0 if res.converged else 1

@@ -454,3 +454,77 @@ def magnitude_sweep_figure(
         ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
+
+
+# --------------------------------------------------------- identification ----
+
+
+def identification_residuals(result: Any, data: Any, path: str | os.PathLike[str]) -> Path:
+    """Figure of an identification's residuals (:func:`rdsr.identify.identify`): tip
+    error histograms before and after on the fit and test sets, the tip error after
+    per load, and each sensor's mean error before and after; writes a PNG to ``path``.
+
+    Args:
+        result: the :class:`rdsr.identify.IdentificationResult`.
+        data: the :class:`rdsr.identify.IdentificationData` it was fitted to (all samples).
+    """
+    fig = new_figure(11.0, 7.5)
+    axes = fig.subplots(2, 2)
+    sets = {"fit": result.fit_index, "test": result.test_index}
+    preds = {}
+    for name, idx in sets.items():
+        if len(idx) == 0:
+            continue
+        sub = data.subset(idx)
+        before = result.predict(sub, fitted=False)
+        after = result.predict(sub, fitted=True)
+        preds[name] = (sub, before, after)
+    ax = axes[0, 0]
+    edges = None
+    for name, (sub, before, after) in preds.items():
+        for when, pr, style in (("before", before, ":"), ("after", after, "-")):
+            e = np.linalg.norm(pr["positions"][:, -1] - sub.positions[:, -1], axis=1) * 1e3
+            e = e[np.isfinite(e)]
+            if edges is None:
+                edges = np.linspace(0.0, max(float(np.max(e)), 1.0) * 1.05, 40)
+            ax.hist(e, bins=edges, histtype="step", linestyle=style, label=f"{name} {when}")
+    ax.set_xlabel("tip error, mm")
+    ax.set_ylabel("samples")
+    ax.set_title("tip error (last measured point)")
+    ax.legend(fontsize=8)
+    ax = axes[0, 1]
+    for name, (sub, _, after) in preds.items():
+        e = np.linalg.norm(after["positions"][:, -1] - sub.positions[:, -1], axis=1) * 1e3
+        jitter = (np.arange(len(e)) % 7 - 3) * 2.0
+        ax.plot(sub.load_gf + jitter + (0 if name == "fit" else 10), e, ".", ms=3, label=name)
+    ax.set_xlabel("load, gf")
+    ax.set_ylabel("tip error after, mm")
+    ax.set_title("tip error after the fit, per load")
+    ax.legend(fontsize=8)
+    ax = axes[1, 0]
+    if "fit" in preds and preds["fit"][0].sensors is not None:
+        sub, before, after = preds["fit"]
+        ns = sub.sensors.shape[1]
+        x = np.arange(ns)
+        mb = np.nanmean(np.abs(before["sensors"] - sub.sensors), axis=0) * 1e3
+        ma = np.nanmean(np.abs(after["sensors"] - sub.sensors), axis=0) * 1e3
+        ax.bar(x - 0.2, mb, width=0.4, label="before")
+        ax.bar(x + 0.2, ma, width=0.4, label="after")
+        ax.set_xticks(x)
+        ax.set_xticklabels(
+            [n.split(".")[-1] for n in result._sensor_names], fontsize=7, rotation=90
+        )
+        ax.legend(fontsize=8)
+    ax.set_ylabel("mean |sensor error|, mm")
+    ax.set_title("sensor errors (fit set)")
+    ax = axes[1, 1]
+    if "fit" in preds:
+        sub, _, after = preds["fit"]
+        r = (after["positions"][:, -1] - sub.positions[:, -1]) * 1e3
+        for c, lab in enumerate("xyz"):
+            ax.hist(r[:, c][np.isfinite(r[:, c])], bins=40, histtype="step", label=lab)
+    ax.set_xlabel("tip residual after, mm (measuring frame)")
+    ax.set_title("tip residual components (fit set)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_png(fig, path)

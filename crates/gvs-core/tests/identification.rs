@@ -11,6 +11,59 @@ fn tight() -> SolveOptions {
     SolveOptions { tolerance: 1e-14, length_tolerance: 1e-15, ..SolveOptions::default() }
 }
 
+/// Central differences of every parameter's predictions against the analytic derivatives.
+fn check_against_fd(id: &Identification, sample: &Sample<'_>) {
+    let v0 = id.initial_values();
+    let pm = id.model_at(&v0).unwrap();
+    let mut ws = Workspace::new(&pm.model);
+    let base = pm.predict(&mut ws, sample, None, &tight(), true).unwrap();
+    let np = id.parameters().len();
+    assert_eq!(base.point_derivatives.shape(), (3 * sample.points.len(), np));
+    assert_eq!(base.sensor_derivatives.shape(), (pm.model.sensors.len(), np));
+    for (j, par) in id.parameters().iter().enumerate() {
+        let name = &par.name;
+        let h = 1e-5 * v0[j].abs().max(1e-3);
+        let eval = |v: f64| {
+            let mut vals = v0.clone();
+            vals[j] = v;
+            let pm = id.model_at(&vals).unwrap();
+            let mut ws = Workspace::new(&pm.model);
+            pm.predict(&mut ws, sample, Some(&base.solution), &tight(), false).unwrap()
+        };
+        let (p, m) = (eval(v0[j] + h), eval(v0[j] - h));
+        let mut fd_points = Vec::new();
+        for i in 0..sample.points.len() {
+            fd_points.extend(((p.points[i] - m.points[i]) / (2.0 * h)).iter().copied());
+        }
+        let fd_sensors: Vec<f64> =
+            p.sensor_lengths.iter().zip(&m.sensor_lengths).map(|(a, b)| (a - b) / (2.0 * h)).collect();
+        for (what, fd, ana) in [
+            ("points", fd_points, base.point_derivatives.column(j).iter().copied().collect::<Vec<_>>()),
+            ("sensors", fd_sensors, base.sensor_derivatives.column(j).iter().copied().collect::<Vec<_>>()),
+        ] {
+            let scale = fd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            assert!(scale > 0.0, "{name}: {what} do not depend on the parameter");
+            let err = fd.iter().zip(&ana).fold(0.0f64, |a, (f, x)| a.max((f - x).abs()));
+            // Central differences: O(h^2) truncation plus solver tolerance / h; 1e-6 of the block.
+            assert!(err <= 1e-6 * scale, "{name} {what}: |analytic - FD| = {err:e}, block scale {scale:e}");
+        }
+    }
+}
+
+#[test]
+fn all_strains_force_control_and_stiffness_tables() {
+    // tendon_3: all six strains active, tendons (force control), `stiffness` + `mass_per_length`, a tip mass.
+    let spec = gvs_core::RobotSpec::from_toml_str(include_str!("../robots/tendon_3.toml")).unwrap();
+    let fit: Vec<String> =
+        ["torsion", "bending", "axial", "shear", "density", "point_mass.0"].iter().map(|s| s.to_string()).collect();
+    let id = Identification::new(spec, &fit).unwrap();
+    assert_eq!(id.parameters()[4].unit, "kg/m");
+    let tensions = [2.0, 0.5, 1.0];
+    let loads = [LoadSpec { at: 0.2, force: Vector3::new(0.5, 0.8, -0.4), moment: Vector3::new(0.02, 0.0, 0.01) }];
+    let points = [0.07, 0.2];
+    check_against_fd(&id, &Sample { readings: &tensions, loads: &loads, points: &points });
+}
+
 #[test]
 fn derivatives_match_central_differences() {
     let mut spec = gvs_core::robots::rdsr_2module();
@@ -45,38 +98,7 @@ fn derivatives_match_central_differences() {
     ];
     let points = [0.1, 0.25, 0.338];
     let sample = Sample { readings: &readings, loads: &loads, points: &points };
-    let pm = id.model_at(&v0).unwrap();
-    let mut ws = Workspace::new(&pm.model);
-    let base = pm.predict(&mut ws, &sample, None, &tight(), true).unwrap();
-    assert_eq!(base.point_derivatives.shape(), (9, fit.len()));
-    assert_eq!(base.sensor_derivatives.shape(), (18, fit.len()));
-    for (j, name) in fit.iter().enumerate() {
-        let h = 1e-5 * v0[j].abs().max(1e-3);
-        let eval = |v: f64| {
-            let mut vals = v0.clone();
-            vals[j] = v;
-            let pm = id.model_at(&vals).unwrap();
-            let mut ws = Workspace::new(&pm.model);
-            pm.predict(&mut ws, &sample, Some(&base.solution), &tight(), false).unwrap()
-        };
-        let (p, m) = (eval(v0[j] + h), eval(v0[j] - h));
-        let mut fd_points = Vec::new();
-        for i in 0..points.len() {
-            fd_points.extend(((p.points[i] - m.points[i]) / (2.0 * h)).iter().copied());
-        }
-        let fd_sensors: Vec<f64> =
-            p.sensor_lengths.iter().zip(&m.sensor_lengths).map(|(a, b)| (a - b) / (2.0 * h)).collect();
-        for (what, fd, ana) in [
-            ("points", fd_points, base.point_derivatives.column(j).iter().copied().collect::<Vec<_>>()),
-            ("sensors", fd_sensors, base.sensor_derivatives.column(j).iter().copied().collect::<Vec<_>>()),
-        ] {
-            let scale = fd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            assert!(scale > 0.0, "{name}: {what} do not depend on the parameter");
-            let err = fd.iter().zip(&ana).fold(0.0f64, |a, (f, x)| a.max((f - x).abs()));
-            // Central differences: O(h^2) truncation plus solver tolerance / h; 1e-6 of the block.
-            assert!(err <= 1e-6 * scale, "{name} {what}: |analytic - FD| = {err:e}, block scale {scale:e}");
-        }
-    }
+    check_against_fd(&id, &sample);
 }
 
 #[test]
