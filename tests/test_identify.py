@@ -324,3 +324,79 @@ def test_bad_input_is_named() -> None:
         identify(TEXT, data, ["bending"], priors={"density": (1.0, 1.0)})
     with pytest.raises(ValueError, match="positions: expected shape"):
         IdentificationData(data.readings, data.loads, data.points_at, data.positions[:, :, :2])
+
+
+def _with_r0(text: str, r0: float, changes: dict[str, dict[str, float]] | None = None) -> str:
+    doc = tomlkit.parse(text)
+    for sensor in doc["sensors"]:
+        cal = sensor["calibration"]
+        cal["r0"] = r0
+        for k, v in (changes or {}).get(str(sensor["name"]), {}).items():
+            cal[k] = v
+    return tomlkit.dumps(doc)
+
+
+def test_resistance_calibration_round_trip(tmp_path: Path) -> None:
+    # S11's published a = 55.24 cannot give the shortest lengths of these configurations
+    mild = {"S11": {"a": -9.0, "b": 3.0, "c": -0.005}}
+    start = _with_r0(TEXT, 1000.0, mild)
+    changes = {"S3": {"b": 3.34 * 1.1}, "S5": {"r0": 1020.0}, "S10": {"c": -0.002}, **mild}
+    truth = _with_r0(_truth_text(), 1000.0, changes)
+    readings, loads, labels = _experiment(20, seed=5)
+    clean, ok = simulate(truth, readings, loads, [MODEL.length], resistances=True)
+    assert ok.all() and clean.resistances is not None and clean.sensors is None
+    rng = np.random.default_rng(6)
+    data = IdentificationData(
+        clean.readings,
+        clean.loads,
+        clean.points_at,
+        clean.positions + rng.normal(0.0, 1e-3, clean.positions.shape),
+        resistances=clean.resistances,
+        load_gf=labels,
+    )
+    fit = ["bending", "rod_modulus", "density", "sensor_b.S3", "sensor_r0.S5", "sensor_c.S10"]
+    fit.append("sensor_a.S7")
+    # measured-side derivatives against central differences
+    res0 = identify(start, data, fit, sensor_noise=1e-5, loss="linear", max_iterations=1)
+    prob = _Problem(
+        _core.Identification(start, ["bending", "rod_modulus", "density"]),
+        res0._layout(),
+        data.subset(np.arange(8)),
+        **res0._problem_args,
+    )
+    theta = res0.start.copy()
+    _, dy = prob.measured(theta, True)
+    assert dy is not None
+    for j in range(3, len(theta)):
+        h = 1e-6 * max(abs(theta[j]), 1e-2)
+        tp, tm = theta.copy(), theta.copy()
+        tp[j] += h
+        tm[j] -= h
+        yp, _ = prob.measured(tp, False)
+        ym, _ = prob.measured(tm, False)
+        fd = (yp - ym) / (2 * h)
+        assert np.max(np.abs(fd - dy[..., j])) <= 1e-6 * np.max(np.abs(fd)), res0.names[j]
+    res = identify(start, data, fit, sensor_noise=1e-5, loss="linear")
+    assert res.converged, res.message
+    truth_v = {"bending": 1.3, "rod_modulus": 7e9, "density": 1177.0, "sensor_b.S3": 3.674}
+    truth_v.update({"sensor_r0.S5": 1020.0, "sensor_c.S10": -0.002})
+    truth_v["sensor_a.S7"] = -52.47  # unperturbed
+    for i, n in enumerate(res.names):
+        assert abs(res.values[i] - truth_v[n]) <= 3 * res.std[i], res.table(truth_v)
+    log = tmp_path / "ohm.csv"
+    write_identification_csv(log, MODEL, data)
+    back = read_identification_csv(log, MODEL)
+    assert back.sensors is None and back.resistances is not None
+    np.testing.assert_array_equal(back.resistances, data.resistances)
+    text = res.robot_text()
+    doc = tomlkit.parse(text)
+    s5 = next(s for s in doc["sensors"] if s["name"] == "S5")["calibration"]
+    assert float(s5["r0"]) == pytest.approx(res.values[res.names.index("sensor_r0.S5")], rel=1e-12)
+    with pytest.raises(ValueError, match=r"calibration coefficients need data\.resistances"):
+        identify(
+            start,
+            clean.subset(np.arange(4)).__class__(
+                clean.readings[:4], clean.loads[:4], clean.points_at, clean.positions[:4]
+            ),
+            ["sensor_b.S3"],
+        )

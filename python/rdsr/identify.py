@@ -70,7 +70,17 @@ MODEL_KINDS: tuple[str, ...] = (
     "nominal_length",
 )
 #: Parameter kinds of the measurement side.
-MEASUREMENT_KINDS: tuple[str, ...] = ("camera", "sensor_gain", "sensor_offset")
+MEASUREMENT_KINDS: tuple[str, ...] = (
+    "camera",
+    "sensor_gain",
+    "sensor_offset",
+    "sensor_a",
+    "sensor_b",
+    "sensor_c",
+    "sensor_r0",
+)
+_SENSOR_KINDS = MEASUREMENT_KINDS[1:]
+_CAL_KINDS = ("sensor_a", "sensor_b", "sensor_c", "sensor_r0")
 
 _CAMERA = ("rx", "ry", "rz", "x", "y", "z")
 G0 = 9.80665
@@ -92,6 +102,9 @@ class IdentificationData:
         points_at: (P,) arc lengths of the measured points, m.
         positions: (N, P, 3) measured positions in the measuring frame, m (NaN: not measured).
         sensors: (N, n_sensors) measured sensor length changes, m (NaN: missing), or None.
+        resistances: (N, n_sensors) measured sensor resistances, ohm (NaN: missing), or None
+            (instead of ``sensors``): turned into length changes by the robot file's
+            calibration, whose coefficients can then be fitted (``sensor_a/b/c/r0``).
         load_gf: (N,) a label per sample for the per-load tables (default: the total
             load magnitude in gram-force, rounded).
     """
@@ -102,6 +115,7 @@ class IdentificationData:
     positions: NDArray[np.float64]
     sensors: NDArray[np.float64] | None = None
     load_gf: NDArray[np.float64] | None = None
+    resistances: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         self.readings = np.asarray(self.readings, dtype=float)
@@ -128,6 +142,14 @@ class IdentificationData:
                 raise ValueError(
                     f"sensors: expected shape ({n}, n_sensors), got {self.sensors.shape}"
                 )
+        if self.resistances is not None:
+            if self.sensors is not None:
+                raise ValueError("give sensors (length changes) or resistances, not both")
+            self.resistances = np.asarray(self.resistances, dtype=float)
+            if self.resistances.ndim != 2 or self.resistances.shape[0] != n:
+                raise ValueError(
+                    f"resistances: expected shape ({n}, n_sensors), got {self.resistances.shape}"
+                )
         if self.load_gf is None:
             self.load_gf = np.array(
                 [
@@ -151,7 +173,13 @@ class IdentificationData:
             positions=self.positions[idx],
             sensors=None if self.sensors is None else self.sensors[idx],
             load_gf=None if self.load_gf is None else self.load_gf[idx],
+            resistances=None if self.resistances is None else self.resistances[idx],
         )
+
+    @property
+    def has_sensors(self) -> bool:
+        """Whether sensor readings (lengths or resistances) are given."""
+        return self.sensors is not None or self.resistances is not None
 
 
 # -------------------------------------------------------------- rotations ----
@@ -194,6 +222,7 @@ class _Layout:
     camera: list[int]  # index in theta of rx, ry, rz, x, y, z (-1: not fitted)
     gain: list[int]  # per sensor, index or -1
     offset: list[int]
+    cal: dict[str, list[int]] = field(default_factory=dict)  # sensor_a/b/c/r0: per sensor
 
 
 def _split(
@@ -215,7 +244,7 @@ def _split(
                     f"or camera.<one of {list(_CAMERA)}>"
                 )
             meas.extend(("camera", f"camera.{c}", _CAMERA.index(c)) for c in comps)
-        elif kind in ("sensor_gain", "sensor_offset"):
+        elif kind in _SENSOR_KINDS:
             if target == "":
                 meas.extend((kind, f"{kind}.{s}", i) for i, s in enumerate(sensor_names))
             elif target in sensor_names:
@@ -376,7 +405,7 @@ class IdentificationResult:
 
     def error_stats(self, data: IdentificationData, *, fitted: bool = True) -> ErrorStats:
         """Tip and sensor errors (mm) of the fitted (or start) model on ``data``."""
-        return _stats(self.predict(data, fitted=fitted), data, data.sensors is not None)
+        return _stats(self.predict(data, fitted=fitted), data, data.has_sensors)
 
     def _layout(self) -> _Layout:
         assert self._layout_obj is not None
@@ -477,15 +506,21 @@ class _Problem:
         loss: Loss,
         loss_scale: float,
         priors: Mapping[str, tuple[float, float]],
+        calibration: Mapping[str, NDArray[np.float64]] | None = None,
     ) -> None:
         self.core = core
+        self.cal = calibration
         self.layout = layout
         self.data = data
         self.r0 = r0
         self.t0 = t0
         self.sp = position_noise
         self.ss = sensor_noise
-        self.use_sensors = use_sensors and data.sensors is not None
+        self.use_sensors = use_sensors and data.has_sensors
+        if data.resistances is not None and calibration is None:
+            raise ValueError(
+                "data.resistances: the robot file's calibration (a, b, c, r0) is needed"
+            )
         self.loss = loss
         self.k = loss_scale
         self.loads = [[(a, f, np.zeros(3)) for a, f in ls] for ls in data.loads]
@@ -499,6 +534,44 @@ class _Problem:
         c = np.array([theta[i] if i >= 0 else 0.0 for i in self.layout.camera])
         w, t = c[:3], self.t0 + c[3:]
         return w, self.r0 @ rotation(w), t
+
+    def measured(
+        self, theta: NDArray[np.float64], derivatives: bool
+    ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]:
+        """Measured sensor length changes (m) at ``theta`` and their derivatives
+        (N, n_sensors, n_params): from ``data.resistances`` through the calibration
+        ``(a x^2 + b x + c) rest``, ``x = (R - R0) / R0``, or ``data.sensors`` as given."""
+        d = self.data
+        if d.resistances is None:
+            return d.sensors, None
+        assert self.cal is not None
+        lay = self.layout
+        vals = {}
+        for kind, key in zip(_CAL_KINDS, ("a", "b", "c", "r0")):
+            v = np.array(self.cal[key], dtype=float)
+            for si, j in enumerate(lay.cal.get(kind, [])):
+                if j >= 0:
+                    v[si] = theta[j]
+            vals[key] = v
+        a, b, c, r0 = vals["a"], vals["b"], vals["c"], vals["r0"]
+        rest = self.cal["rest"]
+        res = d.resistances
+        x = (res - r0) / r0
+        y = (a * x * x + b * x + c) * rest
+        if not derivatives:
+            return y, None
+        dy = np.zeros((*y.shape, len(theta)))
+        parts = {
+            "sensor_a": x * x * rest,
+            "sensor_b": x * rest,
+            "sensor_c": np.broadcast_to(rest, y.shape),
+            "sensor_r0": (2.0 * a * x + b) * (-res / (r0 * r0)) * rest,
+        }
+        for kind, col in parts.items():
+            for si, j in enumerate(lay.cal.get(kind, [])):
+                if j >= 0:
+                    dy[:, si, j] = col[:, si]
+        return y, dy
 
     def predict(
         self, theta: NDArray[np.float64], derivatives: bool, warm: bool = True
@@ -525,8 +598,11 @@ class _Problem:
         gains = np.array([theta[i] if i >= 0 else 1.0 for i in lay.gain])
         offs = np.array([theta[i] if i >= 0 else 0.0 for i in lay.offset])
         res["sensors"] = sens * gains + offs
+        meas, dmeas = self.measured(theta, derivatives)
+        res["measured_sensors"] = meas
         if not derivatives:
             return res
+        res["d_measured"] = dmeas
         n_all = len(theta)
         N, P = pm.shape[:2]
         dpos = np.zeros((N, P, 3, n_all))
@@ -574,8 +650,7 @@ class _Problem:
             blocks_j.append(jp.reshape(-1, len(theta)))
         n_res = int(3 * np.count_nonzero(mp))
         if self.use_sensors:
-            assert d.sensors is not None
-            es = (pred["sensors"] - d.sensors) / self.ss
+            es = (pred["sensors"] - pred["measured_sensors"]) / self.ss
             ms = np.isfinite(es)
             es0 = np.where(ms, es, 0.0)
             rho_s, w_s = _loss(es0 * es0, self.loss, self.k)
@@ -583,7 +658,10 @@ class _Problem:
             sw_s = np.sqrt(np.where(ms, w_s, 0.0))
             blocks_r.append((es0 * sw_s).reshape(-1))
             if jacobian:
-                js = pred["d_sensors"] / self.ss * sw_s[..., None]
+                dsen = pred["d_sensors"]
+                if pred.get("d_measured") is not None:
+                    dsen = dsen - pred["d_measured"]
+                js = dsen / self.ss * sw_s[..., None]
                 blocks_j.append(np.where(ms[..., None], js, 0.0).reshape(-1, len(theta)))
             n_res += int(np.count_nonzero(ms))
         for i, m, s in self.priors:
@@ -611,8 +689,9 @@ def _stats(pred: dict[str, Any], data: IdentificationData, use_sensors: bool) ->
         if np.any(m):
             per[float(g)] = (float(np.mean(e[m])), float(np.max(e[m])))
     sm = sx = float("nan")
-    if use_sensors and data.sensors is not None:
-        es = np.abs(pred["sensors"][good] - data.sensors[good]) * 1e3
+    meas = pred.get("measured_sensors")
+    if use_sensors and meas is not None:
+        es = np.abs(pred["sensors"][good] - meas[good]) * 1e3
         es = es[np.isfinite(es)]
         if es.size:
             sm, sx = float(np.mean(es)), float(np.max(es))
@@ -658,6 +737,28 @@ def _identifiability(
             )
     cond = float(s[0] / s[-1]) if s.size and s[-1] > 0 else float("inf")
     return Identifiability(s, cond, vt.T, und, names, rtol, scales)
+
+
+def _calibration_arrays(text: str, sensor_names: Sequence[str]) -> dict[str, NDArray[np.float64]]:
+    """Per sensor ``a, b, c, r0`` and the rest length (m) of the robot file's calibrations."""
+    from rdsr.calibration import _RobotText
+
+    info = _RobotText.parse(text, "robot file")
+    missing = [s.name for s in info.sensors if s.calibration is None or s.calibration[3] is None]
+    if missing:
+        raise ValueError(
+            f"data.resistances: sensors {missing} have no `calibration = {{ a, b, c, r0 }}` "
+            "with a rest resistance r0 in the robot file"
+        )
+    by = {s.name: s for s in info.sensors}
+    out: dict[str, list[float]] = {"a": [], "b": [], "c": [], "r0": [], "rest": []}
+    for n in sensor_names:
+        cal = by[n].calibration
+        assert cal is not None and cal[3] is not None
+        for k, v in zip(("a", "b", "c", "r0"), cal):
+            out[k].append(float(v))  # type: ignore[arg-type]
+        out["rest"].append(by[n].rest_length)
+    return {k: np.array(v) for k, v in out.items()}
 
 
 def _robot_text_of(robot: str | Any) -> tuple[str, str]:
@@ -747,6 +848,12 @@ def identify(
             f"data.sensors: expected {len(sensor_names)} columns (one per sensor), got "
             f"{data.sensors.shape[1]}"
         )
+    if data.resistances is not None and data.resistances.shape[1] != len(sensor_names):
+        raise ValueError(
+            f"data.resistances: expected {len(sensor_names)} columns (one per sensor), got "
+            f"{data.resistances.shape[1]}"
+        )
+    calibration = _calibration_arrays(text, sensor_names) if data.resistances is not None else None
     model_names, meas = _split(fit, sensor_names)
     core = _core.Identification(text, model_names)
     names = list(core.names)
@@ -754,6 +861,7 @@ def identify(
     cam = [-1] * 6
     gain = [-1] * len(sensor_names)
     off = [-1] * len(sensor_names)
+    cal_idx = {k: [-1] * len(sensor_names) for k in _CAL_KINDS}
     start_meas: list[float] = []
     for kind, nm, i in meas:
         j = len(names)
@@ -766,15 +874,27 @@ def identify(
             gain[i] = j
             units.append("1")
             start_meas.append(1.0)
+        elif kind in _CAL_KINDS:
+            if calibration is None:
+                raise ValueError(
+                    f"fit: parameter {nm!r}: calibration coefficients need data.resistances "
+                    "(sensor readings in ohm)"
+                )
+            cal_idx[kind][i] = j
+            units.append("ohm" if kind == "sensor_r0" else "1")
+            start_meas.append(float(calibration[kind.split("_")[1]][i]))
         else:
             off[i] = j
             units.append("m")
             start_meas.append(0.0)
     if (any(g >= 0 for g in gain) or any(o >= 0 for o in off)) and (
-        data.sensors is None or not use_sensors
+        not data.has_sensors or not use_sensors
     ):
-        raise ValueError("fit: sensor gains or offsets need data.sensors and use_sensors=True")
-    layout = _Layout(names, units, len(core.names), list(core.keys), cam, gain, off)
+        raise ValueError(
+            "fit: sensor gains or offsets need sensor readings (data.sensors or data.resistances) "
+            "and use_sensors=True"
+        )
+    layout = _Layout(names, units, len(core.names), list(core.keys), cam, gain, off, cal_idx)
     theta0 = np.concatenate([np.asarray(core.initial_values(), dtype=float), start_meas])
     prior_map = dict(priors or {})
     for nm, (m, s) in prior_map.items():
@@ -808,6 +928,7 @@ def identify(
             loss,
             loss_scale,
             prior_map,
+            calibration,
         )
 
     prob = problem(fit_data, core)
@@ -952,6 +1073,7 @@ def identify(
             "loss": loss,
             "loss_scale": loss_scale,
             "priors": prior_map,
+            "calibration": calibration,
         },
         _layout_obj=layout,
     )
@@ -998,29 +1120,36 @@ def _calibrated_text(res: IdentificationResult) -> str:
     unfolded: list[str] = []
     assert res._rest_lengths is not None
     for i, sname in enumerate(res._sensor_names):
-        gi = res.names.index(f"sensor_gain.{sname}") if f"sensor_gain.{sname}" in res.names else -1
-        oi = (
-            res.names.index(f"sensor_offset.{sname}")
-            if f"sensor_offset.{sname}" in res.names
-            else -1
-        )
-        if gi < 0 and oi < 0:
+
+        def fitted(kind: str, name: str = sname) -> float | None:
+            key = f"{kind}.{name}"
+            return float(res.values[res.names.index(key)]) if key in res.names else None
+
+        g, o = fitted("sensor_gain"), fitted("sensor_offset")
+        coef = {k: fitted(f"sensor_{k}") for k in ("a", "b", "c", "r0")}
+        if g is None and o is None and all(v is None for v in coef.values()):
             continue
-        g = float(res.values[gi]) if gi >= 0 else 1.0
-        o = float(res.values[oi]) if oi >= 0 else 0.0
         sensor = next(t for t in doc["sensors"] if t["name"] == sname)
-        if "calibration" in sensor:
-            cal = sensor["calibration"]
-            a, b, c = float(cal["a"]), float(cal["b"]), float(cal["c"])
-            cal["a"] = a / g
-            cal["b"] = b / g
-            cal["c"] = (c - o / float(res._rest_lengths[i])) / g
-            sensor["calibration"].comment(
-                f"fitted gain {g:.6g}, offset {o:.3e} m folded in (was a={a}, b={b}, c={c})"
-            )
-            folded.append(sname)
-        else:
+        if "calibration" not in sensor:
             unfolded.append(sname)
+            continue
+        cal = sensor["calibration"]
+        was = ", ".join(f"{k}={cal[k]}" for k in ("a", "b", "c", "r0") if k in cal)
+        a, b, c = (coef[k] if coef[k] is not None else float(cal[k]) for k in ("a", "b", "c"))
+        if coef["r0"] is not None:
+            cal["r0"] = coef["r0"]
+        # y_true = (y_meas - o) / g: strain coefficients a/g, b/g, (c - o/rest)/g
+        gg, oo = (1.0 if g is None else g), (0.0 if o is None else o)
+        cal["a"] = a / gg
+        cal["b"] = b / gg
+        cal["c"] = (c - oo / float(res._rest_lengths[i])) / gg
+        parts = [f"{k} {v:.6g}" for k, v in coef.items() if v is not None]
+        if g is not None:
+            parts.append(f"gain {g:.6g}")
+        if o is not None:
+            parts.append(f"offset {o:.3e} m")
+        cal.comment(f"fitted {', '.join(parts)} folded in (was {was})")
+        folded.append(sname)
     lines = [
         f"CALIBRATED by rdsr identify on {stamp} from {res.source}",
         f"({len(res.fit_index)} fit samples, {len(res.test_index)} test samples; "
@@ -1040,7 +1169,7 @@ def _calibrated_text(res: IdentificationResult) -> str:
         f"max {e['test']['before'].tip_max_mm:.3f} -> {e['test']['after'].tip_max_mm:.3f} mm."
     )
     if folded:
-        lines.append(f"Sensor gains/offsets folded into the calibration of: {', '.join(folded)}.")
+        lines.append(f"Fitted sensor calibrations written for: {', '.join(folded)}.")
     if unfolded:
         lines.append(
             "Sensors without a calibration table (gain/offset NOT applied here): "
@@ -1071,12 +1200,15 @@ def simulate(
     position_noise: float = 0.0,
     sensor_noise: float = 0.0,
     seed: int = 0,
+    resistances: bool = False,
 ) -> tuple[IdentificationData, NDArray[np.bool_]]:
     """Synthetic experiments from ``robot`` (path or TOML text, the truth): forward
     solves of every configuration, positions mapped into the measuring frame
     (``p = R^T (p_base - t)`` with ``camera = (R, t)``), sensor readings
-    ``gain x length + offset``, Gaussian noise of the given stds (m). Returns the data
-    and a mask of the samples whose forward solve converged (the others are dropped)."""
+    ``gain x length + offset``, Gaussian noise of the given stds (m); with
+    ``resistances``, the sensor readings are resistances (ohm) through the robot file's
+    calibration (its ``a, b, c, r0``). Returns the data and a mask of the samples whose
+    forward solve converged (the others are dropped)."""
     text, _ = _robot_text_of(robot)
     core = _core.Identification(text, [])
     readings = np.asarray(readings, dtype=float)
@@ -1099,11 +1231,35 @@ def simulate(
     s = s * g + o
     s = s + rng.normal(0.0, sensor_noise, s.shape) if sensor_noise > 0 else s
     idx = np.flatnonzero(ok)
+    ohm = None
+    if resistances:
+        from rdsr.calibration import Calibration, SensorCalibration
+
+        arr = _calibration_arrays(text, [n for n in _sensor_names_of(text)])
+        table = Calibration(
+            SensorCalibration(
+                n,
+                arr["a"][j],
+                arr["b"][j],
+                arr["c"][j],
+                r0=arr["r0"][j],
+                rest_length=arr["rest"][j],
+            )
+            for j, n in enumerate(_sensor_names_of(text))
+        )
+        ohm = table.inverse(s[idx])
     data = IdentificationData(
         readings=readings[idx],
         loads=[loads[i] for i in idx],
         points_at=pts,
         positions=pm[idx],
-        sensors=s[idx],
+        sensors=None if resistances else s[idx],
+        resistances=ohm,
     )
     return data, ok
+
+
+def _sensor_names_of(text: str) -> list[str]:
+    from rdsr.calibration import _RobotText
+
+    return _RobotText.parse(text, "robot file").sensor_names

@@ -8,8 +8,11 @@ column                 unit   what
 ``<actuator name>``    m      absolute rod length reading (N: tendon tension), one
                               column per actuator of the robot file, all required
 ``<sensor name>``      m      measured sensor length change (optional; all or none;
-                              an empty cell is a missing reading). Convert
-                              resistances first with :meth:`rdsr.Calibration.apply`.
+                              an empty cell is a missing reading)
+``<sensor name>_ohm``  ohm    or: measured sensor resistance (all or none, not with
+                              the length columns); the robot file's calibration
+                              ``{a, b, c, r0}`` turns it into a length change, and
+                              its coefficients can be fitted
 ``fx_<p>`` ``fy_<p>``  N      a known load at point ``<p>`` (``tip`` or an arc length
 ``fz_<p>``                    in m, e.g. ``fx_0.25``), global (robot) frame: a weight
                               of m kg is ``m * gravity``; empty or zero = no load
@@ -80,6 +83,15 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
     if missing:
         raise LogError(f"{p}: missing actuator columns {missing} (robot {model.name!r})")
     present_s = [s for s in sens if s in header]
+    ohm_cols = [f"{s}_ohm" for s in sens]
+    present_r = [s for s in sens if f"{s}_ohm" in header]
+    if present_r and len(present_r) != len(sens):
+        raise LogError(
+            f"{p}: resistance columns must be all or none; "
+            f"missing {[f'{s}_ohm' for s in sens if s not in present_r]}"
+        )
+    if present_r and present_s:
+        raise LogError(f"{p}: give sensor length columns or resistance columns (_ohm), not both")
     if present_s and len(present_s) != len(sens):
         raise LogError(
             f"{p}: sensor columns must be all or none; "
@@ -88,7 +100,7 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
     forces: dict[str, dict[str, int]] = {}
     positions: dict[str, dict[str, int]] = {}
     for j, h in enumerate(header):
-        if h in acts or h in sens or h in ("t", "load_gf"):
+        if h in acts or h in sens or h in ("t", "load_gf") or h in ohm_cols:
             continue
         m = _FORCE.match(h) or _POS.match(h)
         if m is None:
@@ -142,6 +154,11 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
         sensors = np.array(
             [[num(i, header.index(s)) for s in sens] for i in range(1, n + 1)]
         ).reshape(n, len(sens))
+    resistances = None
+    if present_r:
+        resistances = np.array(
+            [[num(i, header.index(f"{s}_ohm")) for s in sens] for i in range(1, n + 1)]
+        ).reshape(n, len(sens))
     load_gf = None
     if "load_gf" in header:
         load_gf = np.array([num(i, header.index("load_gf")) for i in range(1, n + 1)])
@@ -152,6 +169,7 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
         positions=pos,
         sensors=sensors,
         load_gf=load_gf,
+        resistances=resistances,
     )
 
 
@@ -164,6 +182,8 @@ def write_identification_csv(path: PathLike, model: Any, data: Any, *, force: bo
     header = list(model.actuator_names)
     if data.sensors is not None:
         header += list(model.sensor_names)
+    if data.resistances is not None:
+        header += [f"{s}_ohm" for s in model.sensor_names]
     for a in fpoints:
         header += [f"f{c}_{_label(a, length)}" for c in "xyz"]
     for a in data.points_at:
@@ -180,6 +200,8 @@ def write_identification_csv(path: PathLike, model: Any, data: Any, *, force: bo
             row = [cell(v) for v in data.readings[i]]
             if data.sensors is not None:
                 row += [cell(v) for v in data.sensors[i]]
+            if data.resistances is not None:
+                row += [cell(v) for v in data.resistances[i]]
             for a in fpoints:
                 tot = np.zeros(3)
                 for b, fv in data.loads[i]:
