@@ -22,7 +22,13 @@ from rdsr.identify import (
     rotation,
     simulate,
 )
-from rdsr.logs.identification import read_identification_csv, write_identification_csv
+from rdsr.logs.identification import (
+    read_identification,
+    read_identification_csv,
+    write_identification_csv,
+    write_identification_mcap,
+)
+from rdsr.logs.schema import LogError
 from rdsr.model import Model, paper_robot_text
 
 TEXT = paper_robot_text()
@@ -269,6 +275,23 @@ def test_cli_identify(
     assert back.loads[3][0][0] == MODEL.length and np.allclose(
         back.loads[3][0][1], noisy.loads[3][0][1]
     )
+    mc = tmp_path / "exp.mcap"
+    write_identification_mcap(mc, MODEL, noisy)
+    back_m = read_identification(mc, MODEL)
+    np.testing.assert_array_equal(back_m.positions, noisy.positions)
+    assert back_m.sensors is not None and noisy.sensors is not None
+    np.testing.assert_array_equal(back_m.sensors, noisy.sensors)
+    np.testing.assert_array_equal(back_m.load_gf, noisy.load_gf)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("rod1,px_tip\n0.16,0.0\n", encoding="utf-8")
+    with pytest.raises(LogError, match="missing actuator columns"):
+        read_identification(bad, MODEL)
+    bad.write_text(
+        ",".join([*MODEL.actuator_names, "px_tip", "py_tip", "pz_tip", "qq"]) + "\n",
+        encoding="utf-8",
+    )
+    with pytest.raises(LogError, match="unknown column 'qq'"):
+        read_identification(bad, MODEL)
     out = tmp_path / "cal.toml"
     argv = [
         "identify",

@@ -38,8 +38,8 @@ def add_parser(
         "--log",
         required=True,
         type=input_file,
-        metavar="LOG.csv",
-        help="experiments, identification CSV layout (docs/identification.md)",
+        metavar="LOG",
+        help="experiments, identification layout, .csv or .mcap (docs/identification.md)",
     )
     p.add_argument(
         "--fit",
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     """Runs ``rdsr identify``; returns the exit status."""
     from rdsr._atomic import atomic_write, check_output
     from rdsr.identify import identify
-    from rdsr.logs.identification import read_identification_csv
+    from rdsr.logs.identification import read_identification
     from rdsr.model import Model
 
     if not args.out.lower().endswith(".toml"):
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
             args.report, inputs=[args.robot, args.log, args.out], force=args.force, flag="--report"
         )
     model = Model.from_toml(args.robot)
-    data = read_identification_csv(args.log, model)
+    data = read_identification(args.log, model)
     res = identify(
         args.robot,
         data,

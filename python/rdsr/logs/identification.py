@@ -24,6 +24,11 @@ column                 unit   what
 =====================  =====  ====================================================
 
 Any other column is an error (a misspelt name must not be silently ignored).
+
+The same layout in MCAP (:func:`write_identification_mcap`, :func:`read_identification_mcap`):
+one JSON message per sample on the topic ``/rdsr/identification``, its keys the column
+names above (``null`` = an empty cell); :func:`read_identification` picks the reader
+by the file suffix.
 """
 
 from __future__ import annotations
@@ -70,13 +75,19 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
             ``x/y/z`` triple, a cell that is not a number, a bad point label (the
             message names the file, line and column).
     """
-    from rdsr.identify import IdentificationData
-
     p = os.fspath(path)
     with open(p, encoding="utf-8", newline="") as f:
         rows = list(csv.reader(f))
     if not rows:
         raise LogError(f"{p}: empty file, expected a header row")
+    return _parse(rows, p, model, "line")
+
+
+def _parse(rows: list[list[str]], p: str, model: Any, unit: str) -> Any:
+    """The samples of ``rows`` (a header row, then one row of cells per sample; ``unit``
+    names a row in messages: ``line`` or ``message``)."""
+    from rdsr.identify import IdentificationData
+
     header = [h.strip() for h in rows[0]]
     acts, sens = list(model.actuator_names), list(model.sensor_names)
     missing = [a for a in acts if a not in header]
@@ -128,7 +139,7 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
             return float(cell)
         except ValueError:
             raise LogError(
-                f"{p}: line {i + 1}, column {header[j]!r}: {cell!r} is not a number"
+                f"{p}: {unit} {i + 1}, column {header[j]!r}: {cell!r} is not a number"
             ) from None
 
     readings = np.array([[num(i, header.index(a)) for a in acts] for i in range(1, n + 1)]).reshape(
@@ -136,7 +147,7 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
     )
     bad = np.flatnonzero(~np.all(np.isfinite(readings), axis=1))
     if bad.size:
-        raise LogError(f"{p}: line {bad[0] + 2}: an actuator reading is missing or not finite")
+        raise LogError(f"{p}: {unit} {bad[0] + 2}: an actuator reading is missing or not finite")
     pos = np.array(
         [[[num(i, positions[lab][c]) for c in "xyz"] for lab in plabels] for i in range(1, n + 1)]
     ).reshape(n, len(plabels), 3)
@@ -173,10 +184,8 @@ def read_identification_csv(path: PathLike, model: Any) -> Any:
     )
 
 
-def write_identification_csv(path: PathLike, model: Any, data: Any, *, force: bool = False) -> None:
-    """Writes ``data`` (:class:`rdsr.identify.IdentificationData`) for ``model`` in the
-    identification layout, atomically (refusing to replace a file unless ``force``)."""
-    check_output(path, force=force, flag="path")
+def _table(model: Any, data: Any) -> tuple[list[str], list[list[float]]]:
+    """The layout's header and one row of values (NaN = empty) per sample."""
     length = model.length
     fpoints = sorted({a for ls in data.loads for a, _ in ls})
     header = list(model.actuator_names)
@@ -189,26 +198,119 @@ def write_identification_csv(path: PathLike, model: Any, data: Any, *, force: bo
     for a in data.points_at:
         header += [f"p{c}_{_label(float(a), length)}" for c in "xyz"]
     header.append("load_gf")
+    rows = []
+    for i in range(len(data)):
+        row = [float(v) for v in data.readings[i]]
+        if data.sensors is not None:
+            row += [float(v) for v in data.sensors[i]]
+        if data.resistances is not None:
+            row += [float(v) for v in data.resistances[i]]
+        for a in fpoints:
+            tot = np.zeros(3)
+            for b, fv in data.loads[i]:
+                if b == a:
+                    tot += fv
+            row += [float(v) for v in tot]
+        for k in range(len(data.points_at)):
+            row += [float(v) for v in data.positions[i, k]]
+        row.append(float(data.load_gf[i]))
+        rows.append(row)
+    return header, rows
 
-    def cell(v: float) -> str:
-        return "" if not math.isfinite(v) else repr(float(v))
 
+def _cell(v: float) -> str:
+    return "" if not math.isfinite(v) else repr(float(v))
+
+
+def write_identification_csv(path: PathLike, model: Any, data: Any, *, force: bool = False) -> None:
+    """Writes ``data`` (:class:`rdsr.identify.IdentificationData`) for ``model`` in the
+    identification layout, atomically (refusing to replace a file unless ``force``)."""
+    check_output(path, force=force, flag="path")
+    header, rows = _table(model, data)
     with atomic_write(path, "w", encoding="utf-8", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
-        for i in range(len(data)):
-            row = [cell(v) for v in data.readings[i]]
-            if data.sensors is not None:
-                row += [cell(v) for v in data.sensors[i]]
-            if data.resistances is not None:
-                row += [cell(v) for v in data.resistances[i]]
-            for a in fpoints:
-                tot = np.zeros(3)
-                for b, fv in data.loads[i]:
-                    if b == a:
-                        tot += fv
-                row += [cell(v) for v in tot]
-            for k in range(len(data.points_at)):
-                row += [cell(v) for v in data.positions[i, k]]
-            row.append(cell(float(data.load_gf[i])))
-            w.writerow(row)
+        for row in rows:
+            w.writerow([_cell(v) for v in row])
+
+
+#: The MCAP topic of the identification layout: one JSON message per sample.
+TOPIC_IDENTIFICATION = "/rdsr/identification"
+
+
+def write_identification_mcap(
+    path: PathLike, model: Any, data: Any, *, force: bool = False
+) -> None:
+    """Writes ``data`` as an MCAP file: one JSON message per sample on
+    :data:`TOPIC_IDENTIFICATION` whose keys are the CSV layout's column names
+    (``null`` = empty), log time = the sample index in ns; atomically."""
+    import json
+
+    from mcap.writer import Writer
+
+    from rdsr.logs.schema import FORMAT
+
+    check_output(path, force=force, flag="path")
+    header, rows = _table(model, data)
+    props = {h: {"type": ["number", "null"]} for h in header}
+    schema = {"title": "rdsr.Identification", "type": "object", "properties": props}
+    with atomic_write(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="rdsr.logs.identification")
+        sid = w.register_schema("rdsr.Identification", "jsonschema", json.dumps(schema).encode())
+        ch = w.register_channel(
+            TOPIC_IDENTIFICATION,
+            "json",
+            sid,
+            metadata={"format": FORMAT, "layout": "identification", "robot": str(model.name)},
+        )
+        for i, row in enumerate(rows):
+            msg = {h: (v if math.isfinite(v) else None) for h, v in zip(header, row)}
+            w.add_message(ch, log_time=i, publish_time=i, data=json.dumps(msg).encode())
+        w.finish()
+
+
+def read_identification_mcap(path: PathLike, model: Any) -> Any:
+    """Reads an identification MCAP (:func:`write_identification_mcap`) for ``model``;
+    the messages' keys are checked as the CSV columns are (the first message gives the
+    columns; every message must have the same keys)."""
+    import json
+
+    from mcap.reader import make_reader
+
+    p = os.fspath(path)
+    rows: list[list[str]] = []
+    header: list[str] | None = None
+    try:
+        with open(p, "rb") as f:
+            for k, (_, _, msg) in enumerate(
+                make_reader(f).iter_messages(topics=[TOPIC_IDENTIFICATION])
+            ):
+                obj = json.loads(msg.data)
+                if not isinstance(obj, dict):
+                    raise LogError(f"{p}: message {k + 1}: expected a JSON object")
+                if header is None:
+                    header = list(obj)
+                    rows.append(header)
+                if list(obj) != header:
+                    raise LogError(f"{p}: message {k + 1}: keys differ from the first message's")
+                rows.append(
+                    [
+                        "" if v is None else repr(v) if isinstance(v, float) else str(v)
+                        for v in obj.values()
+                    ]
+                )
+    except LogError:
+        raise
+    except Exception as e:
+        raise LogError(f"{p}: not a readable identification MCAP: {e}") from None
+    if header is None:
+        raise LogError(f"{p}: no message on {TOPIC_IDENTIFICATION}")
+    return _parse(rows, p, model, "message")
+
+
+def read_identification(path: PathLike, model: Any) -> Any:
+    """:func:`read_identification_csv` or :func:`read_identification_mcap` by the suffix."""
+    if os.fspath(path).lower().endswith(".mcap"):
+        return read_identification_mcap(path, model)
+    return read_identification_csv(path, model)
