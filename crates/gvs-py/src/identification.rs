@@ -129,7 +129,7 @@ impl PyIdentification {
                 }
                 opts.max_time_s = t;
             }
-            let stale = self.cached.as_ref().is_none_or(|(v, _)| *v != values);
+            let stale = !matches!(&self.cached, Some((v, _)) if *v == values);
             if stale {
                 let pm = self.id.model_at(&values).map_err(|e| map_error(py, e))?;
                 self.cached = Some((values.clone(), pm));
