@@ -316,6 +316,10 @@ def test_cli_identify(
         out.read_text(encoding="utf-8"), ["bending", "rod_modulus", "density"]
     )
     np.testing.assert_allclose(cal.initial_values(), first.values[:3], rtol=1e-9)
+    # an iteration limit is not convergence: exit 1, the file says so
+    short = tmp_path / "short.toml"
+    assert main([*argv[:-6], "--out", str(short), "--max-iterations", "1"]) == 1
+    assert "NOT CONVERGED: iteration limit reached" in short.read_text(encoding="utf-8")
     assert main(argv) == 2  # exists, no --force
     assert main([*argv, "--force"]) == 0
     assert (

@@ -90,6 +90,9 @@ def add_parser(
         "--test-fraction", type=float, default=0.2, metavar="F", help="held-out share (default 0.2)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the test split (default 0)")
+    p.add_argument(
+        "--max-iterations", type=int, default=50, metavar="N", help="LM iterations (default 50)"
+    )
     add_force(p)
     p.set_defaults(func=run)
 
@@ -114,6 +117,10 @@ def run(args: argparse.Namespace) -> int:
     from rdsr.logs.identification import read_identification
     from rdsr.model import Model
 
+    if args.max_iterations < 1:
+        raise ValueError(f"--max-iterations: expected an integer >= 1, got {args.max_iterations}")
+    if not (0.0 <= args.test_fraction < 1.0):
+        raise ValueError(f"--test-fraction: expected 0 <= F < 1, got {args.test_fraction}")
     if not args.out.lower().endswith(".toml"):
         raise ValueError(f"--out {args.out}: expected a .toml file")
     check_output(args.out, inputs=[args.robot, args.log], force=args.force, flag="--out")
@@ -141,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
         loss_scale=args.loss_scale,
         test_fraction=args.test_fraction,
         seed=args.seed,
+        max_iterations=args.max_iterations,
         source=f"{os.path.basename(args.log)} ({len(data)} samples)",
     )
     text = res.robot_text()

@@ -962,6 +962,7 @@ def identify(
         g = js.T @ r
         dg = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
         stepped = False
+        last_failure = ""
         while lam < 1e10:
             try:
                 delta_s = np.linalg.solve(a + lam * np.diag(dg), -g)
@@ -977,12 +978,17 @@ def identify(
             trial = theta + delta
             try:
                 tp = prob.predict(trial, True)
-            except ValueError:  # RobotFileError: the values leave the robot file's valid range
+            except ValueError as e:  # RobotFileError: the values leave the file's valid range
+                last_failure = f"the trial values are invalid ({e})"
                 lam *= 10.0
                 continue
             if not np.all(tp["ok"]):
+                bad = int(np.count_nonzero(~tp["ok"]))
+                first = next(x for x in tp["errors"] if x is not None)
+                last_failure = f"{bad} samples fail to solve at the trial values (first: {first})"
                 lam *= 10.0
                 continue
+            last_failure = ""
             c_t, r_t, j_t, _ = prob.residuals(trial, tp, True)
             if c_t < cost:
                 core.commit()
@@ -1001,8 +1007,12 @@ def identify(
         if converged:
             break
         if not stepped:
-            converged = True
-            message = "no step decreases the cost (at a minimum to working precision)"
+            if last_failure:
+                message = f"no step could be taken: {last_failure}"
+            else:
+                converged = True
+                message = "no step decreases the cost (at a minimum to working precision)"
+            break
         if converged:
             break
     js = jac * sc[None, :]
