@@ -199,6 +199,9 @@ def test_synthetic_round_trip(
     # The calibrated robot file: fitted values set, comments kept, gains folded in the calibration.
     text = res.robot_text()
     assert "ASSUMPTION: connector mass 0" in text and "CALIBRATED by rdsr identify" in text
+    lines = text.split("\n")
+    at = [i for i, ln in enumerate(lines) if ln.startswith("stiffness_scale = ")]
+    assert len(at) == 2 and all(lines[i - 1].startswith("section = ") for i in at)
     cal = _core.Identification(text, ["bending", "rod_modulus", "density"])
     np.testing.assert_allclose(cal.initial_values(), res.values[:3], rtol=1e-12)
     doc = tomlkit.parse(text)

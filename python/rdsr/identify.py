@@ -1093,6 +1093,21 @@ def identify(
 # ------------------------------------------------------- calibrated file ----
 
 
+def _insert_key(table: Any, key: str, value: Any) -> None:
+    """Adds ``key`` to a link's table right after its ``section`` or ``stiffness`` key
+    (so that it does not land after the comments that end the table), else at the end."""
+    anchor = next((k for k in ("stiffness", "section") if k in table), None)
+    container = getattr(table, "value", None)
+    if anchor is not None and hasattr(container, "_insert_at"):
+        try:
+            keys = [None if k is None else k.key for k, _ in container.body]
+            container._insert_at(keys.index(anchor) + 1, key, value)
+            return
+        except Exception:
+            pass
+    table[key] = value
+
+
 def _calibrated_text(res: IdentificationResult) -> str:
     import re
 
@@ -1110,7 +1125,7 @@ def _calibrated_text(res: IdentificationResult) -> str:
             path = m.group(3).split(".")
             for p in path[:-1]:
                 if p not in table:
-                    table[p] = tomlkit.inline_table()
+                    _insert_key(table, p, tomlkit.inline_table())
                 table = table[p]
             table[path[-1]] = v
         # A comment on the table row holding the value (inline tables take none inside).
