@@ -187,8 +187,9 @@ def main() -> int:
             sensor_noise=SENSOR_NOISE,
             max_iterations=30,
         )
-        rel = d.std / np.maximum(np.abs(d.values), 1e-12)
-        print(f"{'parameter':<24} {'value':>12} {'std':>10} {'rel std':>9}")
+        # std over the parameter's typical magnitude (start value; 0.1 rad, 10 mm, 100 g if 0)
+        rel = d.std / d.identifiability.scales
+        print(f"{'parameter':<24} {'value':>12} {'std':>10} {'std/scale':>9}")
         for i, n in enumerate(d.names):
             print(f"{n:<24} {d.values[i]:>12.6g} {d.std[i]:>10.3g} {rel[i]:>9.2e}")
         print(d.identifiability.report())
