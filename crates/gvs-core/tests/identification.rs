@@ -122,3 +122,32 @@ fn parameter_names_are_checked() {
     let e = id.model_at(&[-1.0]).unwrap_err().to_string();
     assert!(e.contains("stiffness_scale.bending"), "{e}");
 }
+
+#[test]
+fn stiffness_scale_key_is_validated() {
+    use gvs_core::robot_file::StiffnessScaleSpec;
+    let mut spec = gvs_core::robots::rdsr_2module();
+    spec.links[1].stiffness_scale = Some(StiffnessScaleSpec { bending: Some(2.0), ..Default::default() });
+    let e = gvs_core::Model::from_spec(&spec).unwrap_err().to_string();
+    assert!(e.contains("links[1].stiffness_scale") && e.contains("not allowed on a rigid link"), "{e}");
+    let mut spec = gvs_core::robots::rdsr_2module();
+    spec.links[0].stiffness_scale = Some(StiffnessScaleSpec { axial: Some(0.0), ..Default::default() });
+    let e = gvs_core::Model::from_spec(&spec).unwrap_err().to_string();
+    assert!(e.contains("links[0].stiffness_scale.axial") && e.contains("must be > 0"), "{e}");
+    // A factor scales the section's share of K exactly: K(2) - K(1) = K(1) - K(0 rods, bare bending only).
+    let base = gvs_core::robots::rdsr_2module();
+    let mut two = base.clone();
+    for l in [0, 2] {
+        two.links[l].stiffness_scale = Some(StiffnessScaleSpec { bending: Some(2.0), ..Default::default() });
+    }
+    let (k1, k2) = (gvs_core::Model::from_spec(&base).unwrap(), gvs_core::Model::from_spec(&two).unwrap());
+    let bare = k1.stiffness_with(
+        |li| match k1.soft(li) {
+            Some(s) => [0.0, s.section_stiffness[1], s.section_stiffness[2], 0.0, 0.0, 0.0],
+            None => [0.0; 6],
+        },
+        |_| 0.0,
+    );
+    let d = (&k2.stiffness - &k1.stiffness - &bare).abs().max();
+    assert!(d <= 1e-12 * k1.stiffness.abs().max(), "{d:e}");
+}
