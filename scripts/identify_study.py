@@ -187,7 +187,7 @@ def main() -> int:
             sensor_noise=SENSOR_NOISE,
             max_iterations=30,
         )
-        # std over the parameter's typical magnitude (start value; 0.1 rad, 10 mm, 100 g if 0)
+        # std over the parameter's typical magnitude (10 mm for lengths, else the start value)
         rel = d.std / d.identifiability.scales
         print(f"{'parameter':<24} {'value':>12} {'std':>10} {'std/scale':>9}")
         for i, n in enumerate(d.names):

@@ -262,6 +262,10 @@ def test_identifiability_flags_what_the_data_cannot_determine(
     flagged = [c for _, c in res.identifiability.undetermined]
     assert any(abs(c.get("axial", 0.0)) > 0.99 for c in flagged), res.identifiability.report()
     assert not any("bending" in c and abs(c["bending"]) > 0.5 for c in flagged)
+    # held at its start (a step along it would follow rounding noise), with an infinite std
+    i = res.names.index("axial")
+    assert res.values[i] == 1.0 and res.std[i] == math.inf
+    assert math.isfinite(res.std[res.names.index("bending")])
 
 
 def test_cli_identify(

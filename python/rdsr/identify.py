@@ -292,7 +292,8 @@ class Identifiability:
     """What the data determine.
 
     The Jacobian of the weighted residuals is scaled by each parameter's typical
-    magnitude (its start value, or 0.1 rad, 10 mm, 100 g where that is 0): a
+    magnitude (10 mm for lengths, else its start value, or 0.1 rad, 100 g where that
+    is 0): a
     combination ``v_k`` (a right singular vector) then has the standard deviation
     ``sqrt(chi2_reduced) / s_k`` in units of those magnitudes.
 
@@ -426,8 +427,11 @@ class IdentificationResult:
                 row += f"{truth[n]:>13.6g} "
             row += f"{self.start[i]:>13.6g} {self.values[i]:>13.6g} {self.std[i]:>11.3g}"
             if truth is not None:
-                z = abs(self.values[i] - truth[n]) / self.std[i]
-                row += f"  {z:>15.2f}  {'yes' if z <= 3.0 else 'NO'}"
+                if not math.isfinite(self.std[i]):
+                    row += f"  {'-':>15}  not determined"
+                else:
+                    z = abs(self.values[i] - truth[n]) / self.std[i]
+                    row += f"  {z:>15.2f}  {'yes' if z <= 3.0 else 'NO'}"
             lines.append(row)
         return "\n".join(lines)
 
@@ -710,11 +714,31 @@ _UNIT_SCALE = {"rad": 0.1, "m": 0.01, "kg": 0.1, "1": 1.0}
 
 
 def _scales(theta0: NDArray[np.float64], units: list[str]) -> NDArray[np.float64]:
-    """Typical magnitude of each parameter: its start value, or a unit default when that is 0
-    (0.1 rad, 10 mm, 100 g)."""
+    """Typical magnitude of each parameter: 10 mm for a length (a nominal length, an offset,
+    a translation: what matters is a change of mm, not the value), else its start value, or a
+    unit default when that is 0 (0.1 rad, 100 g)."""
     return np.array(
-        [abs(v) if v != 0.0 else _UNIT_SCALE.get(u, 1.0) for v, u in zip(theta0, units)]
+        [
+            0.01 if u == "m" else abs(v) if v != 0.0 else _UNIT_SCALE.get(u, 1.0)
+            for v, u in zip(theta0, units)
+        ]
     )
+
+
+def _covariance(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a^-1`` of the (scaled) normal matrix; a parameter that takes part in a direction
+    the data do not determine (eigenvalue below 1e-14 of the largest) gets an infinite
+    variance (never the zero a pseudo-inverse would claim)."""
+    w, v = np.linalg.eigh(a)
+    w_max = float(np.max(w)) if w.size else 0.0
+    null = w <= 1e-14 * max(w_max, 1e-300)
+    keep = ~null
+    cov = (v[:, keep] / w[keep]) @ v[:, keep].T
+    if np.any(null):
+        involved = np.any(np.abs(v[:, null]) > 1e-6, axis=1)
+        cov[involved, :] = np.inf
+        cov[:, involved] = np.inf
+    return cov
 
 
 def _identifiability(
@@ -960,6 +984,13 @@ def identify(
         js = jac * sc[None, :]
         a = js.T @ js
         g = js.T @ r
+        # A parameter the residuals do not depend on (to rounding) is held where it is:
+        # a step along it would be driven by rounding noise alone.
+        frozen = np.diag(a) <= 1e-20 * max(float(np.max(np.diag(a))), 1e-300)
+        a[frozen, :] = 0.0
+        a[:, frozen] = 0.0
+        a[frozen, frozen] = 1.0
+        g[frozen] = 0.0
         dg = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
         stepped = False
         last_failure = ""
@@ -1020,10 +1051,7 @@ def identify(
     n_par = len(theta)
     dof = max(n_res - n_par, 1)
     chi2 = cost / dof
-    try:
-        cov_s = np.linalg.inv(a) * chi2
-    except np.linalg.LinAlgError:
-        cov_s = np.linalg.pinv(a) * chi2
+    cov_s = _covariance(a) * chi2
     cov = cov_s * np.outer(sc, sc)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     ident = _identifiability(
