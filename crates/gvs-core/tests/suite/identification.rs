@@ -53,7 +53,7 @@ fn check_against_fd(id: &Identification, sample: &Sample<'_>) {
 #[test]
 fn all_strains_force_control_and_stiffness_tables() {
     // tendon_3: all six strains active, tendons (force control), `stiffness` + `mass_per_length`, a tip mass.
-    let spec = gvs_core::RobotSpec::from_toml_str(include_str!("../robots/tendon_3.toml")).unwrap();
+    let spec = gvs_core::RobotSpec::from_toml_str(include_str!("../../robots/tendon_3.toml")).unwrap();
     let fit: Vec<String> =
         ["torsion", "bending", "axial", "shear", "density", "point_mass.0"].iter().map(|s| s.to_string()).collect();
     let id = Identification::new(spec, &fit).unwrap();

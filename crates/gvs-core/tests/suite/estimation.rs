@@ -6,8 +6,8 @@ use gvs_core::estimation::{Estimate, Estimator, EstimatorSettings, ForceModel, T
 use gvs_core::{LoadSpec, Model, SolveOptions, StaticSolution};
 use nalgebra::Vector3;
 
-mod common;
-use common::PAPER;
+use crate::common;
+use crate::common::PAPER;
 const S5: [f64; 6] = common::CONFIGURATIONS[4].1;
 const S6: [f64; 6] = common::CONFIGURATIONS[5].1;
 const S7: [f64; 6] = common::CONFIGURATIONS[6].1;
@@ -317,4 +317,77 @@ fn force_cone_and_rod_force_box_are_respected() {
     assert!(e3.u.iter().all(|u| u.abs() <= lim * (1.0 + 1e-4)), "{:?}", e3.u);
     let bad = Estimator::new(&model, EstimatorSettings { max_force: Some(-1.0), ..Default::default() });
     assert!(bad.unwrap_err().to_string().contains("max_force"));
+}
+
+/// `forget` returns a used estimator to a new one's state: after other estimates
+/// (whose last good estimate, reduced Jacobian and stability it would otherwise keep),
+/// its answers are bitwise a new estimator's: cold, warm-started, and on an
+/// implausible fit (a gross sensor error), where an estimator with a memory tries a
+/// restart from its last good estimate.
+#[test]
+fn forget_makes_a_used_estimator_answer_as_a_new_one() {
+    let model = model();
+    let tip = model.length;
+    // a prior holds the tangential tip force, which these sensors do not observe
+    let settings = |s: &mut EstimatorSettings| {
+        s.sensor_sigma = 1e-4;
+        s.force_prior_sigma = Some(5.0);
+    };
+    let a = simulate(&model, &S7, &[(tip, Vector3::new(0.4, -0.2, 0.6))]);
+    let b = simulate(&model, &S7, &[(tip, Vector3::new(0.45, -0.25, 0.62))]);
+    let mut gross = b.sensor_lengths.clone();
+    for i in [1, 7, 12] {
+        gross[i] += 3e-3; // 30 sigma
+    }
+    let ea = estimator(&model, &[tip], settings).estimate(&a.actuator_lengths, &a.sensor_lengths, None).unwrap();
+    for (ys, start) in [(&b.sensor_lengths, Some(&ea)), (&b.sensor_lengths, None), (&gross, None)] {
+        let fresh = estimator(&model, &[tip], settings).estimate(&b.actuator_lengths, ys, start).unwrap();
+        let mut forgetting = estimator(&model, &[tip], settings);
+        forgetting.estimate(&a.actuator_lengths, &a.sensor_lengths, None).unwrap();
+        forgetting.forget();
+        let again = forgetting.estimate(&b.actuator_lengths, ys, start).unwrap();
+        assert_eq!(again.q, fresh.q);
+        assert_eq!(again.forces, fresh.forces);
+        assert_eq!(again.force_covariance, fresh.force_covariance);
+        assert_eq!(again.iterations, fresh.iterations);
+        assert_eq!(again.status, fresh.status);
+        assert_eq!(again.start, fresh.start);
+        assert_eq!(again.jacobian_fresh, fresh.jacobian_fresh);
+    }
+}
+
+/// The reported cost is `1/2 |W r|^2` recomputed here from the reported parts:
+/// sensor residuals over `sensor_sigma`, actuator length errors over
+/// `actuator_sigma` and forces over `force_prior_sigma`, on a sample whose rod
+/// lengths are several sigma off (so that every weighted row is far from zero and a
+/// wrong weighting of any of them shows), and `chi2 = 2 cost`.
+#[test]
+fn cost_is_the_weighted_sum_of_squares_of_its_parts() {
+    let model = model();
+    let tip = model.length;
+    let f = Vector3::new(0.6, -0.4, 0.9);
+    let sol = simulate(&model, &S6, &[(tip, f)]);
+    let (sa, ss, sf) = (5e-5, 2e-5, 2.0);
+    let offsets = [20.0 * sa, -15.0 * sa, 12.0 * sa, -25.0 * sa, 18.0 * sa, -10.0 * sa];
+    let ya: Vec<f64> = sol.actuator_lengths.iter().zip(offsets).map(|(y, d)| y + d).collect();
+    let mut ys = sol.sensor_lengths.clone();
+    ys.iter_mut().enumerate().for_each(|(i, y)| *y += 1.5 * ss * ((i % 5) as f64 - 2.0));
+    let mut est = estimator(&model, &[tip], |s| {
+        s.sensor_sigma = ss;
+        s.actuator_sigma = Some(sa);
+        s.force_prior_sigma = Some(sf);
+    });
+    let e = est.estimate(&ya, &ys, None).unwrap();
+    let sensors: f64 = e.sensor_residuals.iter().map(|r| (r / ss).powi(2)).sum();
+    let rods: f64 = e.actuator_length_errors.iter().map(|d| (d / sa).powi(2)).sum();
+    let prior: f64 = e.forces.iter().map(|f| (f / sf).norm_squared()).sum();
+    // every part carries weight, and some rod errors are larger than their sigma
+    assert!(rods > 4.0 && sensors > 1.0 && prior > 0.1, "{rods} {sensors} {prior}");
+    assert!(e.actuator_length_errors.iter().any(|d| d.abs() > 2.0 * sa), "{:?}", e.actuator_length_errors);
+    let cost = 0.5 * (sensors + rods + prior);
+    assert!((e.cost - cost).abs() <= 1e-12 * cost, "cost {} vs {cost}", e.cost);
+    assert!((e.chi2 - 2.0 * e.cost).abs() <= 1e-12 * e.chi2);
+    for (k, nr) in e.normalized_residuals.iter().enumerate() {
+        assert!((nr - e.sensor_residuals[k] / ss).abs() <= 1e-12 * nr.abs().max(1.0));
+    }
 }
