@@ -558,7 +558,7 @@ mod tests {
     /// in the functions' values.
     #[test]
     fn taylor_tables_match_the_series_of_their_closed_forms() {
-        assert_table("SINC", &SINC, |j| sin_c(j)); // sin t / t
+        assert_table("SINC", &SINC, sin_c); // sin t / t
         assert_table("COSC", &COSC, |j| -cos_c(j + 1)); // (1 - cos t) / t^2
         assert_table("SINC3", &SINC3, |j| -sin_c(j + 1)); // (t - sin t) / t^3
                                                           // a1 = (4 - 4 cos t - t sin t) / (2 t^2): the t^(2k) coefficient of the
