@@ -1183,6 +1183,9 @@ def build_parser() -> argparse.ArgumentParser:
     from rdsr.contact_cli import add_parser as _add_locate_contact
 
     _add_locate_contact(sub)
+    from rdsr.cli_identify import add_parser as _add_identify
+
+    _add_identify(sub, _input_file, _positive, _add_force)
     return parser
 
 

@@ -13,6 +13,7 @@ mod derivative_blocks;
 mod derivatives;
 mod estimation;
 mod estimation_status;
+mod identification;
 mod inverse;
 mod newton_convergence;
 mod paper_reference;
