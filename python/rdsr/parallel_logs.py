@@ -22,7 +22,7 @@ import multiprocessing
 import os
 import signal
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Union
@@ -254,8 +254,6 @@ def estimate_logs(
             pool.submit(_estimate_one, model, log, outs_s[i], options) for i, log in enumerate(logs)
         ]
         index = {id(f): i for i, f in enumerate(futures)}
-        from concurrent.futures import as_completed
-
         for f in as_completed(futures):
             i = index[id(f)]
             err = f.exception()
