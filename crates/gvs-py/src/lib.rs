@@ -24,6 +24,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, TryLockError};
 
+use gvs_core::kinematics::PointLoad;
 use gvs_core::model::{Control, LinkKind, Routing};
 use gvs_core::{Error as CoreError, LoadSpec, SolveOptions, Workspace};
 use nalgebra::Vector3;
@@ -262,6 +263,23 @@ pub(crate) fn load_specs(loads: &[Bound<'_, PyAny>]) -> PyResult<Vec<LoadSpec>> 
         specs.push(LoadSpec { at, force, moment });
     }
     Ok(specs)
+}
+
+/// The loads' points on the model's backbone (`loads[i].at` outside it is a
+/// `ValueError` naming the entry).
+pub(crate) fn point_loads(model: &gvs_core::Model, loads: &[LoadSpec]) -> PyResult<Vec<PointLoad>> {
+    loads
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            PointLoad::at(model, l.at, l.force, l.moment).map_err(|_| {
+                PyValueError::new_err(format!(
+                    "loads[{i}].at: arc length {} m lies outside the backbone [0, {}] m",
+                    l.at, model.length
+                ))
+            })
+        })
+        .collect()
 }
 
 /// `k x 3` rows as a numpy array.

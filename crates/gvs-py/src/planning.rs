@@ -4,7 +4,6 @@
 
 use std::sync::Arc;
 
-use gvs_core::kinematics::PointLoad;
 use gvs_core::planning::{plan_path, PathPoint, PlanSettings, Sense, SensitivityObjective};
 use gvs_core::sensitivity::SensitivityVariant;
 use gvs_core::{Error as CoreError, LoadSpec};
@@ -14,7 +13,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::{guard, guard_core, map_error, matrix_rows, vector, vector3, ModelHandle};
+use crate::{guard, guard_core, map_error, matrix_rows, point_loads, vector, vector3, ModelHandle};
 
 fn opt_f64(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Option<f64>> {
     match d.get_item(key)? {
@@ -231,18 +230,7 @@ pub(crate) fn path<'py>(
             Some(s) => vector("start", s, Some(na))?,
             None => vec![0.0; na],
         };
-        let resolved = loads
-            .iter()
-            .enumerate()
-            .map(|(i, l)| {
-                PointLoad::at(model, l.at, l.force, l.moment).map_err(|_| {
-                    PyValueError::new_err(format!(
-                        "loads[{i}].at: arc length {} m lies outside the backbone [0, {}] m",
-                        l.at, model.length
-                    ))
-                })
-            })
-            .collect::<PyResult<Vec<_>>>()?;
+        let resolved = point_loads(model, loads)?;
         let s = settings(model, options)?;
         let r: Result<Result<Vec<PathPoint>, CoreError>, String> =
             py.detach(|| guard_core(|| plan_path(model, &targets, &resolved, gravity, &start, &s)));

@@ -15,7 +15,6 @@
 use std::sync::Arc;
 
 use gvs_core::inverse::{command_for_position, InverseOptions};
-use gvs_core::kinematics::PointLoad;
 use gvs_core::sensitivity::{Frame, Sensitivity, SensitivityAnalysis, SensitivityVariant, StrainSweep};
 use gvs_core::{Error as CoreError, LoadSpec};
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -24,7 +23,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
-use crate::{guard, guard_core, map_error, vector, vector3, ModelHandle, PyStaticSolution};
+use crate::{guard, guard_core, map_error, point_loads, vector, vector3, ModelHandle, PyStaticSolution};
 
 /// Registers the sensitivity classes in `rdsr._core`.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -241,18 +240,7 @@ pub(crate) fn command<'py>(
             Some(s) => vector("start", s, Some(na))?,
             None => vec![0.0; na],
         };
-        let resolved = loads
-            .iter()
-            .enumerate()
-            .map(|(i, l)| {
-                PointLoad::at(model, l.at, l.force, l.moment).map_err(|_| {
-                    PyValueError::new_err(format!(
-                        "loads[{i}].at: arc length {} m lies outside the backbone [0, {}] m",
-                        l.at, model.length
-                    ))
-                })
-            })
-            .collect::<PyResult<Vec<_>>>()?;
+        let resolved = point_loads(model, loads)?;
         let mut opts = InverseOptions::default();
         if let Some(t) = tolerance {
             if !(t.is_finite() && t > 0.0) {
