@@ -164,7 +164,10 @@ def test_cli_two_logs_with_one_name_exit_2(tmp_path: Path, three_logs) -> None: 
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
-def test_ctrl_c_keeps_every_running_logs_rows(tmp_path: Path) -> None:
+@pytest.mark.parametrize("to_group", [True, False], ids=["terminal", "parent-only"])
+def test_ctrl_c_keeps_every_running_logs_rows(tmp_path: Path, to_group: bool) -> None:
+    """Ctrl-C at a terminal reaches the whole process group; a SIGINT sent to the
+    parent alone (kill -INT) must stop the workers too."""
     model = rdsr.Model.paper()
     data, _ = synthetic_log(model, 12)
     big = []
@@ -202,7 +205,10 @@ def test_ctrl_c_keeps_every_running_logs_rows(tmp_path: Path) -> None:
             break
         time.sleep(0.05)
     assert proc.poll() is None, "the run ended before it could be interrupted"
-    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     lines = stderr.strip().splitlines()

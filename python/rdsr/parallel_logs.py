@@ -17,7 +17,6 @@ which. A log that fails (bad input, an output error) does not stop the others: i
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing
 import os
 import signal
@@ -119,7 +118,8 @@ def _label(log: LogSource) -> str:
 # estimate_log asks for it before every row and stops there as on Ctrl-C (keeping its
 # partial output). No exception is raised asynchronously, wherever the worker is (in
 # the pool's queue reads, in the extension, in a file write), so nothing is lost or
-# printed, and a second SIGINT (from the terminal and from the parent) is harmless.
+# printed, and a repeated Ctrl-C is harmless. The parent's event (set on its own
+# Ctrl-C) is asked in the same place, for a SIGINT that reached the parent alone.
 _worker: dict[str, Any] = {"in_task": False, "stop": False, "stopping": None}
 
 
@@ -152,13 +152,6 @@ def _estimate_one(model: Model, log: LogSource, out: str, options: dict[str, Any
         return estimate_log(model, source, out, stop=_stop_requested, **options)
     finally:
         _worker["in_task"] = False
-
-
-def _interrupt_workers(pool: ProcessPoolExecutor) -> None:
-    """Forwards Ctrl-C to the pool's processes (a SIGINT sent to this process alone)."""
-    for proc in list(getattr(pool, "_processes", {}).values()):
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.kill(proc.pid, signal.SIGINT)
 
 
 def estimate_logs(
@@ -261,14 +254,13 @@ def estimate_logs(
     except KeyboardInterrupt:
         if not own:
             raise
-        # Each running log writes its partial output and returns EstimateInterrupted
-        # (the workers share the terminal's SIGINT; it is forwarded as well).
+        # The event stops every running log at its next row (it writes its partial
+        # output and returns EstimateInterrupted), also when the SIGINT reached this
+        # process alone, and keeps a log already queued to a worker from starting.
         if stopping is not None:
-            stopping.set()  # logs already queued to a worker are not started
+            stopping.set()
         for f in futures:
             f.cancel()
-        if isinstance(pool, ProcessPoolExecutor):
-            _interrupt_workers(pool)
         pool.shutdown(wait=True, cancel_futures=True)
         for i, f in enumerate(futures):
             if out[i] is not None:
