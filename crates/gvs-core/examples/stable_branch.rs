@@ -36,7 +36,8 @@ fn main() {
     for link in spec.links.iter_mut().filter(|l| l.kind == "soft") {
         link.strain = Some(orders.iter().map(|&(c, o)| (c.to_string(), o)).collect());
     }
-    spec.discretization = Some(DiscretizationSpec { intervals: Some(intervals), length_points: Some(3) });
+    spec.discretization =
+        Some(DiscretizationSpec { intervals: Some(intervals), length_points: Some(3), magnus_order: None });
     let model = Model::from_spec(&spec).expect("robot");
     println!(
         "basis: {strain}; {intervals} intervals per module; {} DOF; {cases} cases; reference ramp of {ramp_steps} steps",

@@ -27,7 +27,7 @@
 use crate::error::{Error, Result};
 use crate::kinematics::{external_forces, forward, frame_at, jacobian_at, ChainBuffer};
 use crate::linalg::DenseLu;
-use crate::model::{ChainPoint, Control, LinkKind, MassPoint, Model, GAUSS2};
+use crate::model::{ChainPoint, Control, LinkKind, MassPoint, Model};
 use crate::robot_file::{ArcLength, RobotSpec};
 use crate::solution::{LoadSpec, StaticSolution};
 use crate::solver::{evaluate_system, SolveOptions, StaticsInput};
@@ -548,14 +548,8 @@ fn entry(spec: &RobotSpec, model: &Model, t: &Target) -> Result<Entry> {
             };
             let mut masses = Vec::new();
             for (si, seg) in model.segments.iter().enumerate() {
-                if seg.link != link {
-                    continue;
-                }
-                for f in GAUSS2 {
-                    masses.push(MassPoint {
-                        point: model.locate_in_segment(si, seg.x0 + f * seg.h),
-                        mass: per_value * seg.h * 0.5,
-                    });
+                if seg.link == link {
+                    masses.extend(model.segment_mass_points(si, per_value));
                 }
             }
             Entry::Masses(Box::new(with_masses(model, masses)))

@@ -1,4 +1,5 @@
-//! GVS kinematics by fourth-order Magnus (Zanna) collocation (M2)-(M4):
+//! GVS kinematics by fourth-order Magnus (Zanna) collocation (M2)-(M4), or by
+//! the sixth-order three-point Magnus step where a robot file asks for it:
 //! frames along the chain, partial steps to points inside an interval,
 //! geometric Jacobians, and the generalised external forces `Q_e` (M8) by a
 //! backward wrench recursion that uses the same Jacobian structure.
@@ -12,11 +13,24 @@ use crate::basis::{BasisPoint, StrainBasis};
 use crate::lie::{
     ad, ad_apply, ad_t_apply, ang, exp, join, lin, skew, tangent, tangent_coefficients, tangent_t_apply, Se3,
 };
-use crate::model::{ChainPoint, LinkKind, Model, Segment};
+use crate::model::{ChainPoint, LinkKind, MagnusOrder, Model, Segment, MAX_GAUSS};
 use crate::scalar::{Dual, Real};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Matrix6xX, Vector3, Vector6};
 
 const SQRT3_12: f64 = 0.144_337_567_297_406_43; // sqrt(3) / 12
+const SQRT15_3: f64 = 1.290_994_448_735_805_6; // sqrt(15) / 3
+
+/// Coefficients of the sixth-order step, with `[X, Y] = ad_X Y` and the
+/// moments `B1 = h xi2`, `B2 = sqrt(15) h / 3 (xi3 - xi1)`,
+/// `B3 = 10 h / 3 (xi1 - 2 xi2 + xi3)` of the strains at the three Gauss points:
+/// `Omega = B1 + B3 / 12 + a1 [B1, B2] + a2 [B2, B3] + a3 [B1, [B1, B3]]
+///  + a4 [B2, [B1, B2]] + a5 [B1, [B1, [B1, B2]]]`. (Blanes, Casas and Ros give
+/// the step for `Y' = A Y`; for `g' = g hat(xi)` the terms of even degree change sign.)
+const M6: [f64; 5] = [1.0 / 12.0, -1.0 / 240.0, 1.0 / 360.0, -1.0 / 240.0, -1.0 / 720.0];
+
+/// `d B_s / d xi_g` (row `s` of the moments, column `g` of the Gauss points),
+/// per unit step width: `B = h m xi` component-wise.
+const M6_MOMENTS: [[f64; 3]; 3] = [[0.0, 1.0, 0.0], [-SQRT15_3, 0.0, SQRT15_3], [10.0 / 3.0, -20.0 / 3.0, 10.0 / 3.0]];
 
 /// A point load: force and moment in the global frame at a chain point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,8 +59,9 @@ pub struct ChainBuffer<T: Real> {
     pub omega: Vec<Vector6<T>>,
     /// `exp(Omega)` of each segment.
     pub step: Vec<Se3<T>>,
-    /// Strains at the two Gauss points of each segment.
-    pub xi: Vec<[Vector6<T>; 2]>,
+    /// Strains at the Gauss points of each segment (the first
+    /// [`MagnusOrder::points`] of its link's step).
+    pub xi: Vec<[Vector6<T>; MAX_GAUSS]>,
 }
 
 impl<T: Real> ChainBuffer<T> {
@@ -57,21 +72,118 @@ impl<T: Real> ChainBuffer<T> {
             nodes: vec![Se3::identity(); n + 1],
             omega: vec![Vector6::zeros(); n],
             step: vec![Se3::identity(); n],
-            xi: vec![[Vector6::zeros(); 2]; n],
+            xi: vec![[Vector6::zeros(); MAX_GAUSS]; n],
         }
     }
 }
 
-/// One Magnus step: `(Omega, [xi1, xi2])` over width `h` from the Gauss-point strains.
+/// The fourth-order step `Omega` over width `h` from the strains at its two Gauss points.
 #[inline]
-fn magnus<T: Real>(xi1: Vector6<T>, xi2: Vector6<T>, h: f64) -> Vector6<T> {
+fn magnus4<T: Real>(xi1: Vector6<T>, xi2: Vector6<T>, h: f64) -> Vector6<T> {
     (xi1 + xi2) * T::c(0.5 * h) + ad_apply(&xi1, &xi2) * T::c(SQRT3_12 * h * h)
 }
 
-/// Strains at two basis points of a soft link.
+/// One Magnus step `Omega` of order `m` over width `h` from the Gauss-point strains.
 #[inline]
-fn strains<T: Real>(basis: &StrainBasis, b: &[BasisPoint; 2], q: &[T]) -> [Vector6<T>; 2] {
-    [basis.strain(&b[0], q), basis.strain(&b[1], q)]
+fn magnus<T: Real>(xi: &[Vector6<T>; MAX_GAUSS], h: f64, m: MagnusOrder) -> Vector6<T> {
+    match m {
+        MagnusOrder::Fourth => magnus4(xi[0], xi[1], h),
+        MagnusOrder::Sixth => Sixth::new(xi, h).omega(),
+    }
+}
+
+/// The moments and nested commutators of a sixth-order step (see [`M6`]):
+/// `B1, B2, B3`, `C = [B1, B2]`, `D = [B1, C]`, `E = [B1, B3]`.
+struct Sixth<T: Real> {
+    b: [Vector6<T>; 3],
+    c: Vector6<T>,
+    d: Vector6<T>,
+    e: Vector6<T>,
+}
+
+impl<T: Real> Sixth<T> {
+    fn new(xi: &[Vector6<T>; MAX_GAUSS], h: f64) -> Self {
+        let b: [Vector6<T>; 3] = std::array::from_fn(|s| {
+            let m = &M6_MOMENTS[s];
+            xi[0] * T::c(m[0] * h) + xi[1] * T::c(m[1] * h) + xi[2] * T::c(m[2] * h)
+        });
+        let c = ad_apply(&b[0], &b[1]);
+        let d = ad_apply(&b[0], &c);
+        let e = ad_apply(&b[0], &b[2]);
+        Self { b, c, d, e }
+    }
+
+    fn omega(&self) -> Vector6<T> {
+        let [b1, b2, b3] = &self.b;
+        *b1 + *b3 * T::c(1.0 / 12.0)
+            + self.c * T::c(M6[0])
+            + ad_apply(b2, b3) * T::c(M6[1])
+            + ad_apply(b1, &self.e) * T::c(M6[2])
+            + ad_apply(b2, &self.c) * T::c(M6[3])
+            + ad_apply(b1, &self.d) * T::c(M6[4])
+    }
+
+    /// `(dOmega/dB_s)^T y` for the three moments.
+    fn d_transpose(&self, y: &Vector6<T>) -> [Vector6<T>; 3] {
+        let [b1, b2, b3] = &self.b;
+        let a = M6.map(T::c);
+        let w1 = ad_t_apply(b1, y);
+        let w11 = ad_t_apply(b1, &w1);
+        let w2 = ad_t_apply(b2, y);
+        let t1 = *y
+            - (w2 * a[0]
+                + (ad_t_apply(&self.e, y) + ad_t_apply(b3, &w1)) * a[2]
+                + ad_t_apply(b2, &w2) * a[3]
+                + (ad_t_apply(&self.d, y) + ad_t_apply(&self.c, &w1) + ad_t_apply(b2, &w11)) * a[4]);
+        let t2 = w1 * a[0] - ad_t_apply(b3, y) * a[1]
+            + (ad_t_apply(b1, &w2) - ad_t_apply(&self.c, y)) * a[3]
+            + ad_t_apply(b1, &w11) * a[4];
+        let t3 = *y * T::c(1.0 / 12.0) + w2 * a[1] + w11 * a[2];
+        [t1, t2, t3]
+    }
+
+    /// `(dOmega/dB_s) x` for the three moments.
+    fn d_apply(&self, x: &Vector6<T>) -> [Vector6<T>; 3] {
+        let [b1, b2, b3] = &self.b;
+        let a = M6.map(T::c);
+        let x1 = ad_apply(b1, x);
+        let x11 = ad_apply(b1, &x1);
+        let x2 = ad_apply(b2, x);
+        let d1 = *x
+            - (x2 * a[0]
+                + (ad_apply(&self.e, x) + ad_apply(b1, &ad_apply(b3, x))) * a[2]
+                + ad_apply(b2, &x2) * a[3]
+                + (ad_apply(&self.d, x) + ad_apply(b1, &ad_apply(&self.c, x)) + ad_apply(b1, &ad_apply(b1, &x2)))
+                    * a[4]);
+        let d2 = x1 * a[0] - ad_apply(b3, x) * a[1]
+            + (ad_apply(b2, &x1) - ad_apply(&self.c, x)) * a[3]
+            + ad_apply(b1, &x11) * a[4];
+        let d3 = *x * T::c(1.0 / 12.0) + x2 * a[1] + x11 * a[2];
+        [d1, d2, d3]
+    }
+}
+
+/// Per-moment values `v_s` mapped to the Gauss points: `sum_s h M6_MOMENTS[s][g] v_s`.
+#[inline]
+fn moments_to_points<T: Real>(v: &[Vector6<T>; 3], h: f64) -> [Vector6<T>; 3] {
+    std::array::from_fn(|g| {
+        v[0] * T::c(M6_MOMENTS[0][g] * h) + v[1] * T::c(M6_MOMENTS[1][g] * h) + v[2] * T::c(M6_MOMENTS[2][g] * h)
+    })
+}
+
+/// Strains at the Gauss points of a soft link's step (`m.points()` of them;
+/// the rest repeat the last).
+#[inline]
+fn strains<T: Real>(
+    basis: &StrainBasis,
+    b: &[BasisPoint; MAX_GAUSS],
+    q: &[T],
+    m: MagnusOrder,
+) -> [Vector6<T>; MAX_GAUSS] {
+    let x0 = basis.strain(&b[0], q);
+    let x1 = basis.strain(&b[1], q);
+    let x2 = if m == MagnusOrder::Sixth { basis.strain(&b[2], q) } else { x1 };
+    [x0, x1, x2]
 }
 
 /// Forward pass: fills every node frame of `buf` for coordinates `q`.
@@ -87,30 +199,31 @@ pub fn forward<T: Real>(model: &Model, buf: &mut ChainBuffer<T>, q: &[T]) {
     }
 }
 
-fn segment_step<T: Real>(model: &Model, si: usize, seg: &Segment, q: &[T]) -> (Vector6<T>, [Vector6<T>; 2]) {
+fn segment_step<T: Real>(model: &Model, si: usize, seg: &Segment, q: &[T]) -> (Vector6<T>, [Vector6<T>; MAX_GAUSS]) {
     match &model.links[seg.link].kind {
         LinkKind::Soft(s) => {
-            let xi = strains(&s.basis, &model.segment_basis[si], &q[s.dof_offset..]);
-            (magnus(xi[0], xi[1], seg.h), xi)
+            let xi = strains(&s.basis, &model.segment_basis[si], &q[s.dof_offset..], s.magnus);
+            (magnus(&xi, seg.h, s.magnus), xi)
         }
         LinkKind::Rigid(r) => {
             let tw = r.twist.map(T::c);
-            (tw, [tw * T::c(1.0 / seg.h); 2])
+            (tw, [tw * T::c(1.0 / seg.h); MAX_GAUSS])
         }
     }
 }
 
-/// The partial step from a point's segment start to the point: `(Omega_p, [xi1, xi2])`.
-pub fn partial_step<T: Real>(model: &Model, p: &ChainPoint, q: &[T]) -> (Vector6<T>, [Vector6<T>; 2]) {
+/// The partial step from a point's segment start to the point: `Omega_p` and
+/// the strains at its Gauss points.
+pub fn partial_step<T: Real>(model: &Model, p: &ChainPoint, q: &[T]) -> (Vector6<T>, [Vector6<T>; MAX_GAUSS]) {
     let seg = &model.segments[p.segment];
     match &model.links[seg.link].kind {
         LinkKind::Soft(s) => {
-            let xi = strains(&s.basis, &p.b, &q[s.dof_offset..]);
-            (magnus(xi[0], xi[1], p.a), xi)
+            let xi = strains(&s.basis, &p.b, &q[s.dof_offset..], s.magnus);
+            (magnus(&xi, p.a, s.magnus), xi)
         }
         LinkKind::Rigid(r) => {
             let tw = r.twist.map(T::c);
-            (tw * T::c(p.a / seg.h), [tw * T::c(1.0 / seg.h); 2])
+            (tw * T::c(p.a / seg.h), [tw * T::c(1.0 / seg.h); MAX_GAUSS])
         }
     }
 }
@@ -121,33 +234,61 @@ pub fn frame_at<T: Real>(model: &Model, buf: &ChainBuffer<T>, q: &[T], p: &Chain
     buf.nodes[p.segment].compose(&exp(&om))
 }
 
-/// `out += S^T y` for a (partial) Magnus step of width `h` of a soft link, where
-/// `S = dOmega/dq = h/2 (Phi1 + Phi2) + c (ad_xi1 Phi2 - ad_xi2 Phi1)`, `c = sqrt(3) h^2 / 12`.
+/// `out += S^T y` for a (partial) Magnus step of width `h` and order `m` of a
+/// soft link, `S = dOmega/dq = sum_g (dOmega/dxi_g) Phi_g`. Fourth order:
+/// `S = h/2 (Phi1 + Phi2) + c (ad_xi1 Phi2 - ad_xi2 Phi1)`, `c = sqrt(3) h^2 / 12`.
 #[inline]
 fn add_s_transpose<T: Real>(
     basis: &StrainBasis,
-    b: &[BasisPoint; 2],
-    xi: &[Vector6<T>; 2],
+    b: &[BasisPoint; MAX_GAUSS],
+    xi: &[Vector6<T>; MAX_GAUSS],
     h: f64,
+    m: MagnusOrder,
     y: &Vector6<T>,
     out: &mut [T],
 ) {
-    let c = SQRT3_12 * h * h;
-    let (hh, c) = (T::c(0.5 * h), T::c(c));
-    let y1 = *y * hh - ad_t_apply(&xi[1], y) * c;
-    let y2 = *y * hh + ad_t_apply(&xi[0], y) * c;
-    basis.add_transpose(&b[0], &y1, out);
-    basis.add_transpose(&b[1], &y2, out);
+    match m {
+        MagnusOrder::Fourth => {
+            let c = SQRT3_12 * h * h;
+            let (hh, c) = (T::c(0.5 * h), T::c(c));
+            let y1 = *y * hh - ad_t_apply(&xi[1], y) * c;
+            let y2 = *y * hh + ad_t_apply(&xi[0], y) * c;
+            basis.add_transpose(&b[0], &y1, out);
+            basis.add_transpose(&b[1], &y2, out);
+        }
+        MagnusOrder::Sixth => {
+            let yg = moments_to_points(&Sixth::new(xi, h).d_transpose(y), h);
+            for (bg, yg) in b.iter().zip(&yg) {
+                basis.add_transpose(bg, yg, out);
+            }
+        }
+    }
 }
 
-/// Column `j` (of the link's own coordinates) of `S`.
-fn s_column(basis: &StrainBasis, b: &[BasisPoint; 2], xi: &[Vector6<f64>; 2], h: f64, j: usize) -> Vector6<f64> {
-    let c = SQRT3_12 * h * h;
+/// Column `j` (of the link's own coordinates) of `S` (see [`add_s_transpose`]).
+fn s_column(
+    basis: &StrainBasis,
+    b: &[BasisPoint; MAX_GAUSS],
+    xi: &[Vector6<f64>; MAX_GAUSS],
+    h: f64,
+    m: MagnusOrder,
+    j: usize,
+) -> Vector6<f64> {
     let (comp, v1) = basis.column_entry(&b[0], j);
     let (_, v2) = basis.column_entry(&b[1], j);
     let mut e = Vector6::zeros();
     e[comp] = 1.0;
-    e * (0.5 * h * (v1 + v2)) + (ad_apply(&xi[0], &e) * v2 - ad_apply(&xi[1], &e) * v1) * c
+    match m {
+        MagnusOrder::Fourth => {
+            let c = SQRT3_12 * h * h;
+            e * (0.5 * h * (v1 + v2)) + (ad_apply(&xi[0], &e) * v2 - ad_apply(&xi[1], &e) * v1) * c
+        }
+        MagnusOrder::Sixth => {
+            let (_, v3) = basis.column_entry(&b[2], j);
+            let atoms = moments_to_points(&Sixth::new(xi, h).d_apply(&e), h);
+            atoms[0] * v1 + atoms[1] * v2 + atoms[2] * v3
+        }
+    }
 }
 
 /// Generalised external forces `Q_e(q)` (M8) of gravity `a_g` (global, m/s^2)
@@ -198,7 +339,15 @@ fn external_forces_recorded<T: Real>(
         }
         if let Some(s) = soft {
             let y = tangent_t_apply(&buf.omega[si], &v);
-            add_s_transpose(&s.basis, &model.segment_basis[si], &buf.xi[si], seg.h, &y, &mut out[s.dof_offset..]);
+            add_s_transpose(
+                &s.basis,
+                &model.segment_basis[si],
+                &buf.xi[si],
+                seg.h,
+                s.magnus,
+                &y,
+                &mut out[s.dof_offset..],
+            );
         }
         let mut w = v;
         let node_rt = buf.nodes[si].r.transpose();
@@ -213,7 +362,7 @@ fn external_forces_recorded<T: Real>(
                 let wt = gp.coad_inv_t_apply(&wp);
                 if let Some(s) = soft {
                     let y = tangent_t_apply(&om, &wt);
-                    add_s_transpose(&s.basis, &p.b, &xi, p.a, &y, &mut out[s.dof_offset..]);
+                    add_s_transpose(&s.basis, &p.b, &xi, p.a, s.magnus, &y, &mut out[s.dof_offset..]);
                 }
                 *w += wt;
                 step
@@ -245,15 +394,15 @@ fn external_forces_recorded<T: Real>(
 pub struct PointStep<T: Real> {
     /// `Omega_p`.
     pub om: Vector6<T>,
-    /// Strains at the partial step's two Gauss points.
-    pub xi: [Vector6<T>; 2],
+    /// Strains at the partial step's Gauss points.
+    pub xi: [Vector6<T>; MAX_GAUSS],
     /// `exp(Omega_p)`.
     pub g: Se3<T>,
 }
 
 impl<T: Real> PointStep<T> {
     fn identity() -> Self {
-        Self { om: Vector6::zeros(), xi: [Vector6::zeros(); 2], g: Se3::identity() }
+        Self { om: Vector6::zeros(), xi: [Vector6::zeros(); MAX_GAUSS], g: Se3::identity() }
     }
 }
 
@@ -273,8 +422,8 @@ impl<T: Real> PointSteps<T> {
     }
 }
 
-/// Largest number of atoms of a step's `S` (two per active strain component).
-const MAX_ATOMS: usize = 12;
+/// Largest number of atoms of a step's `S` (one per Gauss point and active strain component).
+const MAX_ATOMS: usize = 6 * MAX_GAUSS;
 /// Largest number of coordinates of a link.
 const MAX_LINK_DOF: usize = 6 * (crate::basis::MAX_ORDER + 1);
 
@@ -412,79 +561,137 @@ impl StepTangent {
     }
 }
 
-/// One soft step (a segment or a point's partial step) in "atom" form. Column
-/// `j` of `S = h/2 (Phi1 + Phi2) + c (ad_xi1 Phi2 - ad_xi2 Phi1)` is
-/// `Phi1_j A_{2i} + Phi2_j A_{2i+1}` for its component `comp_i` (the i-th active
-/// one) with the atoms `A_{2i} = (h/2 - c ad_xi2) e_comp`,
-/// `A_{2i+1} = (h/2 + c ad_xi1) e_comp`, `c = sqrt(3) h^2 / 12`; so `T S` and the
-/// own-link block `S^T M S` are computed on the (at most 12) atoms, not on the
-/// columns.
-struct SoftStep {
+impl Sixth<f64> {
+    /// Second derivatives of `y . Omega` with respect to the strains at the
+    /// Gauss points: block `[g][k]` (6 x 6) is `d^2 (y . Omega) / dxi_g dxi_k`.
+    ///
+    /// With `w . [X, Y] = X^T P(w) Y`, `P(w) = -Lambda(w)`, `w1 = ad_B1^T y`,
+    /// `w11 = ad_B1^T w1`, `w2 = ad_B2^T y`, the blocks over the moments are
+    /// `H11 = a3 (M3 + M3^T) + a5 (M5 + M5^T)` with `M3 = -P ad_B3`,
+    /// `M5 = -(P ad_C + P ad_B1 ad_B2 + P(w1) ad_B2)`;
+    /// `H12 = a1 P + a4 (P(w2) - (P ad_B2)^T) + a5 (P ad_B1^2 + P(w1) ad_B1 + P(w11))`;
+    /// `H13 = a3 (P ad_B1 + P(w1))`, `H22 = a4 (P ad_B1 + (P ad_B1)^T)`,
+    /// `H23 = a2 P`, `H33 = 0` (`Omega` is linear in `B3`); the moments are linear
+    /// in the strains, so the blocks map to the Gauss points by `M6_MOMENTS`.
+    fn hessian_points(&self, y: &Vector6<f64>, h: f64) -> [[Matrix6<f64>; 3]; 3] {
+        let [b1, b2, b3] = &self.b;
+        let a = M6;
+        let pm = |w: &Vector6<f64>| -lambda_matrix(w);
+        let p = pm(y);
+        let w1 = ad_t_apply(b1, y);
+        let w11 = ad_t_apply(b1, &w1);
+        let w2 = ad_t_apply(b2, y);
+        let (p1, p11, p2) = (pm(&w1), pm(&w11), pm(&w2));
+        let (ad1, ad2) = (ad(b1), ad(b2));
+        let pad1 = p * ad1;
+        let m3 = -(p * ad(b3));
+        let m5 = -(p * ad(&self.c) + (pad1 + p1) * ad2);
+        let h11 = (m3 + m3.transpose()) * a[2] + (m5 + m5.transpose()) * a[4];
+        let h12 = p * a[0] + (p2 - (p * ad2).transpose()) * a[3] + ((pad1 + p1) * ad1 + p11) * a[4];
+        let h13 = (pad1 + p1) * a[2];
+        let h22 = (pad1 + pad1.transpose()) * a[3];
+        let h23 = p * a[1];
+        let hb = [[h11, h12, h13], [h12.transpose(), h22, h23], [h13.transpose(), h23.transpose(), Matrix6::zeros()]];
+        std::array::from_fn(|g| {
+            std::array::from_fn(|k| {
+                let mut x = Matrix6::zeros();
+                for (s, row) in hb.iter().enumerate() {
+                    for (t, blk) in row.iter().enumerate() {
+                        let c = M6_MOMENTS[s][g] * M6_MOMENTS[t][k] * h * h;
+                        if c != 0.0 && !(s == 2 && t == 2) {
+                            x += blk * c;
+                        }
+                    }
+                }
+                x
+            })
+        })
+    }
+}
+
+/// One soft step (a segment or a point's partial step) in "atom" form, for a
+/// Magnus step with `G` Gauss points. Column `j` of `S = sum_g (dOmega/dxi_g) Phi_g`
+/// is `sum_g Phi_g,j A_{G i + g}` for its component `comp_i` (the i-th active
+/// one), with the atoms `A_{G i + g} = (dOmega/dxi_g) e_comp`. Fourth order
+/// (`G = 2`): `A_{2i} = (h/2 - c ad_xi2) e_comp`, `A_{2i+1} = (h/2 + c ad_xi1) e_comp`,
+/// `c = sqrt(3) h^2 / 12`; sixth order (`G = 3`): [`Sixth::d_apply`]. So `T S`
+/// and the own-link block `S^T M S` are computed on the (at most 18) atoms,
+/// not on the columns.
+struct SoftStep<const G: usize> {
     /// Number of atoms.
     na: usize,
-    /// Strain component of each atom pair.
-    comp: [usize; MAX_ATOMS / 2],
+    /// Strain component of each group of `G` atoms.
+    comp: [usize; 6],
     /// `T(Omega) A_k`.
     ta: [Vector6<f64>; MAX_ATOMS],
     /// The own-link block on the atoms, `G` (`g[k][l]`, `na x na`): the block is
-    /// `C^T G C` with `S = A C`, `C` holding each column's two `Phi` values.
+    /// `C^T G C` with `S = A C`, `C` holding each column's `Phi` values.
     g: [[f64; MAX_ATOMS]; MAX_ATOMS],
-    /// Link columns `[start, end)` of each atom pair's component.
-    range: [(usize, usize); MAX_ATOMS / 2],
-    /// `Phi` at the step's first and second Gauss point, per link column.
-    phi: [[f64; MAX_LINK_DOF]; 2],
+    /// Link columns `[start, end)` of each atom group's component.
+    range: [(usize, usize); 6],
+    /// `Phi` at the step's Gauss points, per link column.
+    phi: [[f64; MAX_LINK_DOF]; G],
     /// First atom of each link column.
     atom: [usize; MAX_LINK_DOF],
 }
 
-impl SoftStep {
+impl<const G: usize> SoftStep<G> {
     fn empty() -> Self {
         Self {
             na: 0,
-            comp: [0; MAX_ATOMS / 2],
+            comp: [0; 6],
             ta: [Vector6::zeros(); MAX_ATOMS],
             g: [[0.0; MAX_ATOMS]; MAX_ATOMS],
-            range: [(0, 0); MAX_ATOMS / 2],
-            phi: [[0.0; MAX_LINK_DOF]; 2],
+            range: [(0, 0); 6],
+            phi: [[0.0; MAX_LINK_DOF]; G],
             atom: [0; MAX_LINK_DOF],
         }
     }
 
     /// Atoms, `T A` and the block of `d(S^T T(Omega)^T v)/dq` at fixed `v`:
-    /// `S^T Z S + c (Phi2^T Lambda(y) Phi1 - Phi1^T Lambda(y) Phi2)`, `y = T^T v`.
+    /// `S^T Z S + sum_{g,k} Phi_g^T d^2(y . Omega)/dxi_g dxi_k Phi_k`, `y = T^T v`
+    /// (fourth order: `c (Phi2^T Lambda(y) Phi1 - Phi1^T Lambda(y) Phi2)`).
     fn fill(
         &mut self,
         basis: &StrainBasis,
-        b: &[BasisPoint; 2],
-        xi: &[Vector6<f64>; 2],
+        b: &[BasisPoint; MAX_GAUSS],
+        xi: &[Vector6<f64>; MAX_GAUSS],
         om: &Vector6<f64>,
         h: f64,
         v: &Vector6<f64>,
     ) {
-        let c = SQRT3_12 * h * h;
-        let (ad1, ad2) = (ad(&xi[0]), ad(&xi[1]));
         let st = StepTangent::new(om, v);
-        let lam = lambda_matrix(&st.y);
         let mut atoms = [Vector6::zeros(); MAX_ATOMS];
+        let sixth = (G == 3).then(|| Sixth::new(xi, h));
+        let c = SQRT3_12 * h * h;
+        let (ad1, ad2) = if G == 2 { (ad(&xi[0]), ad(&xi[1])) } else { (Matrix6::zeros(), Matrix6::zeros()) };
         // Columns are ordered by component, then degree (basis.rs).
         self.na = 0;
         let mut j = 0;
         for (comp, order) in basis.orders.iter().enumerate() {
             let Some(p) = *order else { continue };
             let k = self.na;
-            let mut a1 = ad2.column(comp) * -c;
-            let mut a2 = ad1.column(comp) * c;
-            a1[comp] += 0.5 * h;
-            a2[comp] += 0.5 * h;
-            atoms[k] = a1;
-            atoms[k + 1] = a2;
-            self.comp[k / 2] = comp;
-            self.na += 2;
-            self.range[k / 2] = (j, j + p + 1);
+            if let Some(six) = &sixth {
+                let mut e = Vector6::zeros();
+                e[comp] = 1.0;
+                let a = moments_to_points(&six.d_apply(&e), h);
+                atoms[k..k + 3].copy_from_slice(&a);
+            } else {
+                let mut a1 = ad2.column(comp) * -c;
+                let mut a2 = ad1.column(comp) * c;
+                a1[comp] += 0.5 * h;
+                a2[comp] += 0.5 * h;
+                atoms[k] = a1;
+                atoms[k + 1] = a2;
+            }
+            self.comp[k / G] = comp;
+            self.na += G;
+            self.range[k / G] = (j, j + p + 1);
             for d in 0..=p {
                 self.atom[j] = k;
-                self.phi[0][j] = b[0].p[d];
-                self.phi[1][j] = b[1].p[d];
+                for g in 0..G {
+                    self.phi[g][j] = b[g].p[d];
+                }
                 j += 1;
             }
         }
@@ -497,18 +704,33 @@ impl SoftStep {
                 self.g[k][l] = atoms[k].dot(&za);
             }
         }
-        // c (Phi2^T Lambda Phi1 - Phi1^T Lambda Phi2): rows of the second atom of a
-        // pair against columns of the first, and the opposite.
-        for ki in 0..na / 2 {
-            for kj in 0..na / 2 {
-                let x = c * lam[(self.comp[ki], self.comp[kj])];
-                self.g[2 * ki + 1][2 * kj] += x;
-                self.g[2 * ki][2 * kj + 1] -= x;
+        if let Some(six) = &sixth {
+            let hp = six.hessian_points(&st.y, h);
+            for ki in 0..na / 3 {
+                for kj in 0..na / 3 {
+                    let (ci, cj) = (self.comp[ki], self.comp[kj]);
+                    for (g, row) in hp.iter().enumerate() {
+                        for (k, blk) in row.iter().enumerate() {
+                            self.g[3 * ki + g][3 * kj + k] += blk[(ci, cj)];
+                        }
+                    }
+                }
+            }
+        } else {
+            // c (Phi2^T Lambda Phi1 - Phi1^T Lambda Phi2): rows of the second atom of a
+            // pair against columns of the first, and the opposite.
+            let lam = lambda_matrix(&st.y);
+            for ki in 0..na / 2 {
+                for kj in 0..na / 2 {
+                    let x = c * lam[(self.comp[ki], self.comp[kj])];
+                    self.g[2 * ki + 1][2 * kj] += x;
+                    self.g[2 * ki][2 * kj + 1] -= x;
+                }
             }
         }
     }
 
-    /// `x_k Phi1_j + x_{k+1} Phi2_j` for link column `j` (first atom `k`): column `j`
+    /// `sum_g x_{k+g} Phi_g,j` for link column `j` (first atom `k`): column `j`
     /// of `X C` for per-atom values `x` (e.g. `x = T A` gives `T S`).
     #[inline]
     fn combine<V>(&self, x: &[V], j: usize) -> V
@@ -516,27 +738,42 @@ impl SoftStep {
         V: Copy + core::ops::Mul<f64, Output = V> + core::ops::Add<Output = V>,
     {
         let k = self.atom[j];
-        x[k] * self.phi[0][j] + x[k + 1] * self.phi[1][j]
+        let mut r = x[k] * self.phi[0][j];
+        for g in 1..G {
+            r = r + x[k + g] * self.phi[g][j];
+        }
+        r
     }
 
     /// `out[offset.., offset..] += scale S^T G S` (the link's own block of a
     /// column-major matrix with `nr` rows), by blocks of component pairs.
     fn expand(&self, out: &mut [f64], nr: usize, offset: usize, scale: f64) {
-        let pairs = self.na / 2;
-        for pj in 0..pairs {
+        let groups = self.na / G;
+        for pj in 0..groups {
             let (j0, j1) = self.range[pj];
-            for pi in 0..pairs {
+            for pi in 0..groups {
                 let (i0, i1) = self.range[pi];
-                let (g00, g01) = (self.g[2 * pi][2 * pj] * scale, self.g[2 * pi][2 * pj + 1] * scale);
-                let (g10, g11) = (self.g[2 * pi + 1][2 * pj] * scale, self.g[2 * pi + 1][2 * pj + 1] * scale);
-                let (p1, p2) = (&self.phi[0][i0..i1], &self.phi[1][i0..i1]);
+                let gc: [[f64; G]; G] =
+                    std::array::from_fn(|a| std::array::from_fn(|b| self.g[G * pi + a][G * pj + b] * scale));
                 for j in j0..j1 {
-                    let (v1, v2) = (self.phi[0][j], self.phi[1][j]);
-                    let (a, b) = (g00 * v1 + g01 * v2, g10 * v1 + g11 * v2);
+                    // coef_a = sum_b G_ab Phi_b,j; column j gets sum_a coef_a Phi_a.
+                    let coef: [f64; G] = std::array::from_fn(|a| (0..G).map(|b| gc[a][b] * self.phi[b][j]).sum());
                     let c0 = (offset + j) * nr + offset;
                     let col = &mut out[c0 + i0..c0 + i1];
-                    for ((o, x1), x2) in col.iter_mut().zip(p1).zip(p2) {
-                        *o += a * x1 + b * x2;
+                    if G == 2 {
+                        let (p1, p2) = (&self.phi[0][i0..i1], &self.phi[1][i0..i1]);
+                        for ((o, x1), x2) in col.iter_mut().zip(p1).zip(p2) {
+                            *o += coef[0] * x1 + coef[1] * x2;
+                        }
+                    } else {
+                        for (r, o) in col.iter_mut().enumerate() {
+                            let i = i0 + r;
+                            let mut acc = 0.0;
+                            for (a, ca) in coef.iter().enumerate() {
+                                acc += ca * self.phi[a][i];
+                            }
+                            *o += acc;
+                        }
                     }
                 }
             }
@@ -613,6 +850,22 @@ pub fn external_forces_tangent_recorded(
     scale: f64,
     out: &mut DMatrix<f64>,
 ) {
+    match model.magnus_order() {
+        MagnusOrder::Fourth => tangent_recorded::<2>(model, buf, gravity, loads, sb, scale, out),
+        MagnusOrder::Sixth => tangent_recorded::<3>(model, buf, gravity, loads, sb, scale, out),
+    }
+}
+
+/// [`external_forces_tangent_recorded`] for Magnus steps with `G` Gauss points.
+fn tangent_recorded<const G: usize>(
+    model: &Model,
+    buf: &ChainBuffer<f64>,
+    gravity: &Vector3<f64>,
+    loads: &[PointLoad],
+    sb: &mut ExternalTangentBuffer,
+    scale: f64,
+    out: &mut DMatrix<f64>,
+) {
     let n = model.n_dof;
     for c in 0..n {
         sb.jac[c] = Vector6::zeros();
@@ -620,7 +873,7 @@ pub fn external_forces_tangent_recorded(
     }
     let with_gravity = gravity.norm_squared() > 0.0;
     let nr = out.nrows();
-    let mut step = SoftStep::empty();
+    let mut step = SoftStep::<G>::empty();
     // Columns [0, ncols) of J may be nonzero at the current node.
     let mut ncols = 0;
     for (si, seg) in model.segments.iter().enumerate() {
@@ -801,8 +1054,8 @@ pub fn jacobian_at_into(
 fn step_jacobian(
     model: &Model,
     link: usize,
-    b: &[BasisPoint; 2],
-    xi: &[Vector6<f64>; 2],
+    b: &[BasisPoint; MAX_GAUSS],
+    xi: &[Vector6<f64>; MAX_GAUSS],
     om: &Vector6<f64>,
     g: &Se3<f64>,
     h: f64,
@@ -814,7 +1067,7 @@ fn step_jacobian(
     if let LinkKind::Soft(s) = &model.links[link].kind {
         let t = tangent(om);
         for c in 0..s.basis.n_dof() {
-            let col = t * s_column(&s.basis, b, xi, h, c);
+            let col = t * s_column(&s.basis, b, xi, h, s.magnus, c);
             for r in 0..6 {
                 tmp[(r, s.dof_offset + c)] += col[r];
             }
@@ -863,8 +1116,11 @@ mod tests {
             let mut g = Se3::<f64>::identity();
             for i in 0..n {
                 let x0 = i as f64 * h;
-                let om =
-                    magnus(xi(x0 + super::super::model::GAUSS2[0] * h), xi(x0 + super::super::model::GAUSS2[1] * h), h);
+                let om = magnus4(
+                    xi(x0 + super::super::model::GAUSS2[0] * h),
+                    xi(x0 + super::super::model::GAUSS2[1] * h),
+                    h,
+                );
                 g = g.compose(&exp(&om));
             }
             errs.push((g.matrix() - reference).abs().max());
@@ -885,5 +1141,87 @@ mod tests {
             g = g.compose(&exp(&om));
         }
         assert!((g.matrix() - reference).abs().max() > 100.0 * errs[2]);
+    }
+
+    /// Integrates `xi` over `[0, l]` with `n` sixth-order steps (`flip`: the
+    /// even-degree terms with the sign of the `Y' = A Y` form).
+    fn sixth_order_tip(xi: impl Fn(f64) -> Vector6<f64>, l: f64, n: usize) -> Se3<f64> {
+        let h = l / n as f64;
+        let mut g = Se3::<f64>::identity();
+        for i in 0..n {
+            let x0 = i as f64 * h;
+            let x = crate::model::GAUSS3.map(|f| xi(x0 + f * h));
+            g = g.compose(&exp(&magnus(&x, h, MagnusOrder::Sixth)));
+        }
+        g
+    }
+
+    fn rich_field(x: f64) -> Vector6<f64> {
+        Vector6::new(2.0 * x, 3.0 - 8.0 * x * x, 1.5 * (3.0 * x).sin(), 1.0 + 0.2 * x, 0.3 * x, -0.1 + 0.4 * x * x)
+    }
+
+    #[test]
+    fn magnus_step_is_sixth_order() {
+        let reference = rk4(rich_field, 1.0, 20000);
+        let errs: Vec<f64> = [2usize, 4, 8, 16]
+            .iter()
+            .map(|&n| (sixth_order_tip(rich_field, 1.0, n).matrix() - reference).abs().max())
+            .collect();
+        println!("sixth-order Magnus errors for n = 2, 4, 8, 16 intervals: {errs:?}");
+        for w in errs.windows(2).skip(1) {
+            let order = (w[0] / w[1]).log2();
+            assert!(order > 5.7 && order < 6.5, "observed order {order} (errors {errs:?})");
+        }
+    }
+
+    /// The moments' derivatives and second derivatives of the sixth-order step
+    /// against dual numbers and central differences.
+    #[test]
+    fn sixth_order_step_derivatives() {
+        let h = 0.05;
+        let xi: [Vector6<f64>; 3] = [0.1, 0.5, 0.9].map(|s| rich_field(s) * 8.0);
+        let y = Vector6::new(0.3, -1.1, 0.7, 2.0, -0.4, 0.9);
+        let six = Sixth::new(&xi, h);
+        // dOmega/dxi_g by forward-mode duals, one strain component at a time.
+        for g in 0..3 {
+            for c in 0..6 {
+                let xd: [Vector6<Dual<1>>; 3] = std::array::from_fn(|k| {
+                    Vector6::from_fn(|i, _| {
+                        if k == g && i == c {
+                            Dual::variable(xi[k][i], 0)
+                        } else {
+                            Dual::constant(xi[k][i])
+                        }
+                    })
+                });
+                let col = Sixth::new(&xd, h).omega().map(|d| d.eps[0]);
+                let mut e = Vector6::zeros();
+                e[c] = 1.0;
+                let atom = moments_to_points(&six.d_apply(&e), h)[g];
+                assert!((atom - col).norm() <= 1e-14 * col.norm().max(h), "d_apply g={g} c={c}: {atom} vs {col}");
+                let yt = moments_to_points(&six.d_transpose(&y), h)[g];
+                assert!((yt[c] - col.dot(&y)).abs() <= 1e-14 * y.norm() * col.norm().max(h), "d_transpose g={g} c={c}");
+            }
+        }
+        // d^2 (y . Omega) by central differences of the transposed first derivative.
+        let hp = six.hessian_points(&y, h);
+        let scale = hp.iter().flatten().map(|m| m.abs().max()).fold(0.0, f64::max);
+        let eps = 1e-6;
+        for k in 0..3 {
+            for d in 0..6 {
+                let at = |sign: f64| {
+                    let mut x = xi;
+                    x[k][d] += sign * eps;
+                    moments_to_points(&Sixth::new(&x, h).d_transpose(&y), h)
+                };
+                let (p, m) = (at(1.0), at(-1.0));
+                for g in 0..3 {
+                    let fd = (p[g] - m[g]) / (2.0 * eps);
+                    let an = hp[g][k].column(d).into_owned();
+                    assert!((fd - an).norm() <= 1e-7 * scale, "hessian [{g}][{k}] column {d}: {an} vs {fd}");
+                }
+            }
+        }
+        assert!(scale > 0.0);
     }
 }

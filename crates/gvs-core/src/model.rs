@@ -13,8 +13,76 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 /// Largest number of Magnus intervals per soft link.
 pub const MAX_INTERVALS: usize = 4096;
 
-/// Gauss points of a Magnus step, relative to its width: `1/2 -+ sqrt(3)/6`.
+/// Gauss points of a fourth-order Magnus step, relative to its width: `1/2 -+ sqrt(3)/6`.
 pub const GAUSS2: [f64; 2] = [0.5 - 0.288_675_134_594_812_9, 0.5 + 0.288_675_134_594_812_9];
+
+/// Gauss points of a sixth-order Magnus step, relative to its width:
+/// `1/2 - sqrt(15)/10, 1/2, 1/2 + sqrt(15)/10`.
+pub const GAUSS3: [f64; 3] = [0.5 - 0.387_298_334_620_741_7, 0.5, 0.5 + 0.387_298_334_620_741_7];
+
+/// Largest number of Gauss points of a Magnus step.
+pub const MAX_GAUSS: usize = 3;
+
+/// The Magnus step of a soft link's intervals: the order of the kinematics'
+/// discretisation and the Gauss points (and the lumped masses) of each interval.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum MagnusOrder {
+    /// Fourth order, two Gauss points per interval (the step of the GVS papers).
+    #[default]
+    Fourth,
+    /// Sixth order, three Gauss points per interval (the Blanes-Casas-Ros step):
+    /// for a smooth strain field it needs far fewer intervals for the same error.
+    Sixth,
+}
+
+impl MagnusOrder {
+    /// The step of order `order` (4 or 6), if there is one.
+    pub fn from_order(order: usize) -> Option<Self> {
+        match order {
+            4 => Some(Self::Fourth),
+            6 => Some(Self::Sixth),
+            _ => None,
+        }
+    }
+
+    /// The order of the step's local error minus one (4 or 6).
+    pub fn order(self) -> usize {
+        match self {
+            Self::Fourth => 4,
+            Self::Sixth => 6,
+        }
+    }
+
+    /// Gauss points relative to the step's width.
+    pub fn nodes(self) -> &'static [f64] {
+        match self {
+            Self::Fourth => &GAUSS2,
+            Self::Sixth => &GAUSS3,
+        }
+    }
+
+    /// Gauss weights relative to the step's width (sum 1).
+    pub fn weights(self) -> &'static [f64] {
+        const W2: [f64; 2] = [0.5, 0.5];
+        const W3: [f64; 3] = [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0];
+        match self {
+            Self::Fourth => &W2,
+            Self::Sixth => &W3,
+        }
+    }
+
+    /// Number of Gauss points (2 or 3).
+    pub fn points(self) -> usize {
+        self.nodes().len()
+    }
+}
+
+/// The basis at the Gauss points of `magnus` through `at` (relative position in
+/// the step to basis values); unused trailing entries repeat the last point.
+fn gauss_points(magnus: MagnusOrder, at: impl Fn(f64) -> BasisPoint) -> [BasisPoint; MAX_GAUSS] {
+    let nodes = magnus.nodes();
+    std::array::from_fn(|i| at(nodes[i.min(nodes.len() - 1)]))
+}
 
 /// A soft (deformable) link.
 #[derive(Clone, Debug)]
@@ -29,6 +97,8 @@ pub struct SoftLink {
     pub mass_per_length: f64,
     /// Number of Magnus intervals.
     pub intervals: usize,
+    /// The Magnus step of every interval.
+    pub magnus: MagnusOrder,
 }
 
 /// A rigid link: `g_end = g_start exp(hat(twist))`.
@@ -211,8 +281,9 @@ pub struct ChainPoint {
     pub segment: usize,
     /// Offset from the segment start, m.
     pub a: f64,
-    /// Basis values at the two Gauss points of the partial step (soft segments).
-    pub b: [BasisPoint; 2],
+    /// Basis values at the Gauss points of the partial step (soft segments;
+    /// the first [`MagnusOrder::points`] of the link's step are used).
+    pub b: [BasisPoint; MAX_GAUSS],
 }
 
 /// A lumped mass at a chain point.
@@ -249,7 +320,7 @@ pub struct Model {
     /// Kinematic segments in chain order.
     pub segments: Vec<Segment>,
     /// Basis values at the two Gauss points of every segment (soft segments).
-    pub segment_basis: Vec<[BasisPoint; 2]>,
+    pub segment_basis: Vec<[BasisPoint; MAX_GAUSS]>,
     /// Distributed and lumped masses as point masses (soft-link Gauss points,
     /// rigid links, point masses), sorted by segment.
     pub mass_points: Vec<MassPoint>,
@@ -395,6 +466,10 @@ impl Model {
         let disc = spec.discretization.clone();
         let default_intervals = disc.as_ref().and_then(|d| d.intervals).unwrap_or(8);
         let length_points = disc.as_ref().and_then(|d| d.length_points).unwrap_or(3);
+        let magnus_order = disc.as_ref().and_then(|d| d.magnus_order).unwrap_or(4);
+        let magnus = MagnusOrder::from_order(magnus_order).ok_or_else(|| {
+            Error::robot("discretization.magnus_order", format!("must be 4 or 6, got {magnus_order}"))
+        })?;
         if default_intervals == 0 || default_intervals > MAX_INTERVALS {
             return Err(Error::robot(
                 "discretization.intervals",
@@ -659,7 +734,8 @@ impl Model {
                         &format!("mass per length = {} kg/m, length = {} m", num(mass_per_length), num(length)),
                     )?;
                     mass_sources.push((mass_key, link_mass));
-                    let soft = SoftLink { basis, dof_offset: n_dof, section_stiffness, mass_per_length, intervals };
+                    let soft =
+                        SoftLink { basis, dof_offset: n_dof, section_stiffness, mass_per_length, intervals, magnus };
                     n_dof += soft.basis.n_dof();
                     n_segments += intervals;
                     LinkKind::Soft(soft)
@@ -894,12 +970,12 @@ impl Model {
                         let x0 = link.start + j as f64 * h;
                         segments.push(Segment { link: li, x0, h });
                         let sl = |f: f64| BasisPoint::at((j as f64 + f) / s.intervals as f64);
-                        segment_basis.push([sl(GAUSS2[0]), sl(GAUSS2[1])]);
+                        segment_basis.push(gauss_points(s.magnus, sl));
                     }
                 }
                 LinkKind::Rigid(_) => {
                     segments.push(Segment { link: li, x0: link.start, h: link.length });
-                    segment_basis.push([BasisPoint::at(0.0); 2]);
+                    segment_basis.push([BasisPoint::at(0.0); MAX_GAUSS]);
                 }
             }
         }
@@ -923,16 +999,13 @@ impl Model {
         model.stiffness = model.assemble_stiffness();
         model.check_stiffness()?;
 
-        // Mass points: two Gauss points per soft segment, the middle of rigid links, point masses.
+        // Mass points: the Gauss points of every soft segment, the middle of rigid links, point masses.
         let mut masses = Vec::new();
         for (si, seg) in model.segments.iter().enumerate() {
             match &model.links[seg.link].kind {
                 LinkKind::Soft(s) => {
                     if s.mass_per_length > 0.0 {
-                        for f in GAUSS2 {
-                            let point = model.locate_in_segment(si, seg.x0 + f * seg.h);
-                            masses.push(MassPoint { point, mass: s.mass_per_length * seg.h * 0.5 });
-                        }
+                        masses.extend(model.segment_mass_points(si, s.mass_per_length));
                     }
                 }
                 LinkKind::Rigid(r) => {
@@ -1147,13 +1220,41 @@ impl Model {
         let a = (x - seg.x0).clamp(0.0, seg.h);
         let link = &self.links[seg.link];
         let b = match &link.kind {
-            LinkKind::Soft(_) => {
-                let f = |g: f64| BasisPoint::at(((seg.x0 + g * a) - link.start) / link.length);
-                [f(GAUSS2[0]), f(GAUSS2[1])]
+            LinkKind::Soft(s) => {
+                gauss_points(s.magnus, |g: f64| BasisPoint::at(((seg.x0 + g * a) - link.start) / link.length))
             }
-            LinkKind::Rigid(_) => [BasisPoint::at(0.0); 2],
+            LinkKind::Rigid(_) => [BasisPoint::at(0.0); MAX_GAUSS],
         };
         ChainPoint { x, segment: si, a, b }
+    }
+
+    /// The lumped masses of soft segment `si` for a distributed mass of
+    /// `per_length` (kg/m, or any density per length): one at each Gauss point
+    /// of the link's Magnus step, weighted by the Gauss weights.
+    pub fn segment_mass_points(&self, si: usize, per_length: f64) -> Vec<MassPoint> {
+        let seg = self.segments[si];
+        let magnus = self.soft(seg.link).map_or(MagnusOrder::Fourth, |s| s.magnus);
+        magnus
+            .nodes()
+            .iter()
+            .zip(magnus.weights())
+            .map(|(f, w)| MassPoint {
+                point: self.locate_in_segment(si, seg.x0 + f * seg.h),
+                mass: per_length * seg.h * w,
+            })
+            .collect()
+    }
+
+    /// The Magnus step of the model's soft links (one for all of them; the
+    /// fourth-order step when there are none).
+    pub fn magnus_order(&self) -> MagnusOrder {
+        self.links
+            .iter()
+            .find_map(|l| match &l.kind {
+                LinkKind::Soft(s) => Some(s.magnus),
+                LinkKind::Rigid(_) => None,
+            })
+            .unwrap_or_default()
     }
 
     /// The soft link and its basis, if link `li` is soft.

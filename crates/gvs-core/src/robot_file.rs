@@ -18,6 +18,7 @@
 //! [discretization]                  # optional
 //! intervals = 8                     # Magnus intervals per soft link
 //! length_points = 3                 # Gauss points per actuator/sensor piece
+//! magnus_order = 4                  # 4 (two Gauss points per interval) or 6 (three)
 //!
 //! [[links]]
 //! name = "module1"
@@ -124,6 +125,10 @@ pub struct DiscretizationSpec {
     /// Gauss points per actuator or sensor piece within a link (default 3).
     #[cfg_attr(feature = "robot-file", serde(default))]
     pub length_points: Option<usize>,
+    /// Order of the Magnus step of every soft interval: 4 (two Gauss points,
+    /// the default) or 6 (three Gauss points).
+    #[cfg_attr(feature = "robot-file", serde(default))]
+    pub magnus_order: Option<usize>,
 }
 
 /// One link of the chain.
@@ -331,7 +336,7 @@ pub enum ArcLength {
 
 /// A strain basis for every soft link of a robot file: the polynomial order of
 /// each active strain component (absent = inactive, held at its reference
-/// value) and the Magnus intervals per link.
+/// value), the Magnus intervals per link and the order of the Magnus step.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct BasisChoice {
     /// Order per component name (`torsion`, `bend_y`, `bend_z`, `elongation`,
@@ -339,17 +344,25 @@ pub struct BasisChoice {
     pub strain: BTreeMap<String, usize>,
     /// Magnus intervals per soft link.
     pub intervals: usize,
+    /// Order of the Magnus step (4 or 6; see [`crate::model::MagnusOrder`]).
+    pub magnus_order: usize,
 }
 
 impl BasisChoice {
-    /// All six strain components at polynomial `order`, `intervals` Magnus
-    /// intervals per soft link.
+    /// All six strain components at polynomial `order`, `intervals`
+    /// fourth-order Magnus intervals per soft link.
     pub fn all_strains(order: usize, intervals: usize) -> Self {
         let strain = ["torsion", "bend_y", "bend_z", "elongation", "shear_y", "shear_z"]
             .iter()
             .map(|c| (c.to_string(), order))
             .collect();
-        Self { strain, intervals }
+        Self { strain, intervals, magnus_order: 4 }
+    }
+
+    /// The same basis with Magnus steps of order `magnus_order` (4 or 6).
+    pub fn with_magnus_order(mut self, magnus_order: usize) -> Self {
+        self.magnus_order = magnus_order;
+        self
     }
 
     /// The "converged" preset of the bundled two-module robot: all six strains
@@ -364,7 +377,8 @@ impl BasisChoice {
 
 /// The robot file `text` with its basis replaced by `basis`: every soft link's
 /// `strain` table set to `basis.strain` and its own `intervals` removed, and
-/// `discretization.intervals` set to `basis.intervals`; everything else (links,
+/// `discretization.intervals` and `discretization.magnus_order` set to
+/// `basis.intervals` and `basis.magnus_order`; everything else (links,
 /// actuators, sensors, materials) unchanged. The result is TOML text (without
 /// the original comments). Component names and orders are checked when a model
 /// is built from it; a text that is not a TOML table is a
@@ -388,5 +402,6 @@ pub fn with_basis(text: &str, basis: &BasisChoice) -> crate::Result<String> {
         return Err(crate::Error::robot("discretization", "expected a table"));
     };
     disc.insert("intervals".into(), toml::Value::Integer(basis.intervals as i64));
+    disc.insert("magnus_order".into(), toml::Value::Integer(basis.magnus_order as i64));
     toml::to_string(&doc).map_err(|e| crate::Error::robot("<file>", e.to_string()))
 }

@@ -115,7 +115,7 @@ fn sensors(rods: usize) -> Vec<SensorSpec> {
 }
 
 fn discretization() -> Option<DiscretizationSpec> {
-    Some(DiscretizationSpec { intervals: Some(8), length_points: Some(3) })
+    Some(DiscretizationSpec { intervals: Some(8), length_points: Some(3), magnus_order: None })
 }
 
 /// The two-module rod-driven soft arm of Wang, Feliu-Talegon et al. (T-RO 2026)

@@ -374,18 +374,21 @@ fn strain_orders(model: &gvs_core::Model) -> Vec<LinkBasis> {
 /// The robot file `text` (TOML) with the basis of every soft link replaced:
 /// `strain` maps component names (torsion, bend_y, bend_z, elongation,
 /// shear_y, shear_z) to polynomial orders (absent = inactive), `intervals` is
-/// the number of Magnus intervals per soft link. Everything else is kept; the
-/// result has no comments. Component names are checked when a model is built.
+/// the number of Magnus intervals per soft link and `magnus_order` the order
+/// of their Magnus step (4 or 6). Everything else is kept; the result has no
+/// comments. Component names and the order are checked when a model is built.
 #[pyfunction]
+#[pyo3(signature = (text, strain, intervals, magnus_order = 4))]
 fn robot_file_with_basis(
     py: Python<'_>,
     text: &str,
     strain: std::collections::BTreeMap<String, usize>,
     intervals: usize,
+    magnus_order: usize,
 ) -> PyResult<String> {
     guard(|| {
-        gvs_core::robot_file::with_basis(text, &gvs_core::robot_file::BasisChoice { strain, intervals })
-            .map_err(|e| map_error(py, e))
+        let basis = gvs_core::robot_file::BasisChoice { strain, intervals, magnus_order };
+        gvs_core::robot_file::with_basis(text, &basis).map_err(|e| map_error(py, e))
     })
 }
 

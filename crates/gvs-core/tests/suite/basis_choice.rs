@@ -9,11 +9,7 @@ use gvs_core::Model;
 const PAPER: &str = gvs_core::robots::RDSR_2MODULE_TOML;
 
 fn all_six(order: usize, intervals: usize) -> BasisChoice {
-    let strain: BTreeMap<String, usize> = ["torsion", "bend_y", "bend_z", "elongation", "shear_y", "shear_z"]
-        .iter()
-        .map(|c| (c.to_string(), order))
-        .collect();
-    BasisChoice { strain, intervals }
+    BasisChoice::all_strains(order, intervals)
 }
 
 #[test]
@@ -42,7 +38,9 @@ fn basis_is_replaced_and_the_rest_kept() {
     // The paper's own basis given explicitly rebuilds the bundled model's coordinates.
     let strain: BTreeMap<String, usize> =
         [("bend_y", 3), ("bend_z", 3), ("elongation", 0)].iter().map(|(c, o)| (c.to_string(), *o)).collect();
-    let same = Model::from_toml_str(&with_basis(PAPER, &BasisChoice { strain, intervals: 8 }).unwrap()).unwrap();
+    let same =
+        Model::from_toml_str(&with_basis(PAPER, &BasisChoice { strain, intervals: 8, magnus_order: 4 }).unwrap())
+            .unwrap();
     assert_eq!(same.n_dof, paper.n_dof);
     assert_eq!(same.stiffness, paper.stiffness);
 }

@@ -168,3 +168,51 @@ fn general_model_matches_dual_on_both_tangent_branches() {
         loads.iter().map(|l| PointLoad { point: l.point, force: Vector3::zeros(), moment: l.moment }).collect();
     check(&model, &test_q(n, 1.0), &u, &Vector3::zeros(), &moments, "general model, moments only");
 }
+
+/// A robot file with the sixth-order Magnus step.
+fn sixth_order(text: &str) -> Model {
+    let text = text.replacen("[discretization]\n", "[discretization]\nmagnus_order = 6\n", 1);
+    let model = Model::from_toml_str(&text).unwrap();
+    assert_eq!(model.magnus_order(), gvs_core::model::MagnusOrder::Sixth);
+    model
+}
+
+#[test]
+fn sixth_order_step_tangent_matches_dual_and_differences() {
+    // The general model (all six strains, both tangent branches, every load kind).
+    let model = sixth_order(common::GENERAL_TOML);
+    let n = model.n_dof;
+    // Three lumped masses per soft interval (the Gauss points), the rigid link's and the tip's.
+    let soft_intervals: usize = model.links.iter().filter_map(model_intervals).sum();
+    assert_eq!(model.mass_points.len(), 3 * soft_intervals + 2);
+    let loads = [
+        PointLoad::at(&model, 0.3, Vector3::new(0.3, -0.5, 0.2), Vector3::new(0.01, 0.02, -0.03)).unwrap(),
+        PointLoad::at(&model, 0.215, Vector3::new(-0.4, 0.1, 0.6), Vector3::new(-0.02, 0.01, 0.015)).unwrap(),
+        PointLoad::at(&model, model.length, Vector3::new(0.0, 0.7, -0.2), Vector3::new(0.0, -0.01, 0.02)).unwrap(),
+    ];
+    let u = [-0.7, 1.5];
+    for (s, label) in [(1.0, "sixth order, general model"), (6.0, "sixth order, general model, large rotations")] {
+        let q = test_q(n, s);
+        check(&model, &q, &u, &model.gravity, &loads, label);
+        check_fd(&model, &q, &model.gravity, &loads, label);
+    }
+    check(&model, &vec![0.0; n], &u, &model.gravity, &loads, "sixth order, general model, straight");
+    // The paper robot, solved bent (S3) under loads.
+    let model = sixth_order(common::PAPER);
+    let loads =
+        [PointLoad::at(&model, model.length, Vector3::new(0.5, -1.2, 1.6), Vector3::new(0.02, -0.01, 0.03)).unwrap()];
+    let act = model.actuation_from_rod_lengths(&[0.145, 0.17, 0.14, 0.315, 0.325, 0.31]).unwrap();
+    let mut ws = Workspace::new(&model);
+    let input = StaticsInput { actuation: &act, loads: &loads, gravity: model.gravity };
+    solve_statics(&model, &mut ws, &input, false, &SolveOptions::default()).unwrap();
+    let (q, u) = (ws.q().to_vec(), ws.u().to_vec());
+    check(&model, &q, &u, &model.gravity, &loads, "sixth order, paper robot (solved S3, loaded)");
+    check_fd(&model, &q, &model.gravity, &loads, "sixth order, paper robot");
+}
+
+fn model_intervals(l: &gvs_core::model::Link) -> Option<usize> {
+    match &l.kind {
+        gvs_core::model::LinkKind::Soft(s) => Some(s.intervals),
+        gvs_core::model::LinkKind::Rigid(_) => None,
+    }
+}

@@ -72,8 +72,11 @@ pub const CONFIGURATIONS: [(&str, [f64; 6]); 7] = [
 /// Two soft links with all six strains active and a rigid connector,
 /// a straight rod, a helical tendon, a sensor, masses and gravity.
 pub fn general_model() -> Model {
-    Model::from_toml_str(
-        r#"
+    Model::from_toml_str(GENERAL_TOML).unwrap()
+}
+
+/// The robot file of [`general_model`].
+pub const GENERAL_TOML: &str = r#"
 name = "general"
 gravity = [1.0, -9.81, 2.0]
 [base]
@@ -126,7 +129,4 @@ angle_deg = -30.0
 [[masses]]
 at = "tip"
 mass = 0.05
-"#,
-    )
-    .unwrap()
-}
+"#;
