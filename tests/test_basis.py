@@ -38,6 +38,7 @@ def test_presets_and_descriptions() -> None:
     assert conv.n_dof == 2 * sum(o + 1 for o in b.strain.values())
     for _, orders, intervals in conv.strain_orders:
         assert orders == dict(b.strain) and intervals == b.intervals
+    assert b.magnus_order == 6 and f"{b.intervals} sixth-order intervals" in conv.basis
     sol = conv.solve(conv.actuation_from_rod_lengths(CONFIGURATIONS["S1"]))
     assert sol.basis == conv.basis
     est = rdsr.Estimator(conv, sensor_sigma=1e-4).estimate(
@@ -66,6 +67,20 @@ def test_basis_arguments() -> None:
         rdsr.Model.paper(basis=Basis({"torsion": 1}, 0))
     with pytest.raises(TypeError, match=r"basis: expected None, a name, a Basis"):
         rdsr.Model.paper(basis=3)  # type: ignore[arg-type]
+    # The Magnus step's order: as a field, in a mapping, and refused when neither 4 nor 6.
+    six = rdsr.Model.from_toml_str(text, basis=all_strains(2, 4, magnus_order=6))
+    also = rdsr.Model.from_toml_str(
+        text, basis={"strain": dict(all_strains(2, 4).strain), "intervals": 4, "magnus_order": 6}
+    )
+    assert six.basis == also.basis != a.basis and "4 sixth-order intervals" in six.basis
+    assert all_strains(2, 4, 6).label.endswith("4 sixth-order intervals")
+    with pytest.raises(ValueError, match=r"basis.magnus_order: expected 4 or 6, got 5"):
+        rdsr.Model.paper(basis=all_strains(2, 4, magnus_order=5))
+    bad_file = text.replace("[discretization]\n", "[discretization]\nmagnus_order = 8\n", 1)
+    with pytest.raises(
+        rdsr.RobotFileError, match=r"discretization.magnus_order: must be 4 or 6, got 8"
+    ):
+        rdsr.Model.from_toml_str(bad_file)
 
 
 def _tip_and_sensors(model: rdsr.Model, rods: list[float], force: list[float]):
@@ -139,3 +154,5 @@ def test_study_cli() -> None:
     assert "all6-o3" in out.stdout and "<- converged" in out.stdout
     bad = subprocess.run([*cmd[:4], "--orders", "x"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--orders" in bad.stderr
+    bad = subprocess.run([*cmd, "--magnus-orders", "4,5"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "--magnus-orders: expected 4 or 6, got [4, 5]" in bad.stderr

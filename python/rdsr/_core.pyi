@@ -499,7 +499,9 @@ class Identification:
         """Predictions (points (N, P, 3) m global, sensors (N, ns) m) and, with
         derivatives, d_points (N, P, 3, n_params) and d_sensors (N, ns, n_params)."""
 
-def robot_file_with_basis(text: str, strain: dict[str, int], intervals: int) -> str:
+def robot_file_with_basis(
+    text: str, strain: dict[str, int], intervals: int, magnus_order: int = 4
+) -> str:
     """The robot file with every soft link's basis replaced (no comments kept)."""
 def _panic_for_test() -> None:
     """Panics inside the Rust guard (raises RuntimeError); for tests only."""

@@ -5,8 +5,9 @@ a tip force in several directions) as a much richer reference basis; the
 study reports, per candidate, the largest tip-position difference (m), the
 largest sensor-length difference (m) and the median cold-solve time (s). The
 converged basis is the candidate with the fewest coordinates (then the fewest
-intervals) that stays within both tolerances on every case the reference can
-solve. A case the reference cannot solve (no stable equilibrium connected to
+Gauss points per link, intervals times the points of its Magnus step: the cost
+of the kinematics) that stays within both tolerances on every case the
+reference can solve. A case the reference cannot solve (no stable equilibrium connected to
 the straight arm: the arm would snap) is left out and listed; a case the
 reference solves but a candidate does not disqualifies the candidate.
 
@@ -28,8 +29,9 @@ import numpy as np
 from rdsr.model import BASES, Basis, ConvergenceError, Model, PointForce, all_strains
 from rdsr.paper import CONFIGURATIONS
 
-#: The reference of :func:`run`: all six strains at order 10, 64 intervals per link.
-REFERENCE: Basis = all_strains(10, 64)
+#: The reference of :func:`run`: all six strains at order 10, 64 sixth-order
+#: intervals per link.
+REFERENCE: Basis = all_strains(10, 64, magnus_order=6)
 #: Tolerances of "converged" (m): tip position and every sensor length.
 TIP_TOLERANCE = 1e-6
 SENSOR_TOLERANCE = 1e-6
@@ -118,7 +120,7 @@ class BasisStudy:
         good = [r for r in self.rows if r.within(self.tip_tolerance, self.sensor_tolerance)]
         if not good:
             return None
-        return min(good, key=lambda r: (r.n_dof, r.basis.intervals, r.solve_time))
+        return min(good, key=lambda r: (r.n_dof, gauss_points(r.basis), r.solve_time))
 
     def table(self) -> str:
         """The convergence table as text (errors in m, times in ms)."""
@@ -128,7 +130,7 @@ class BasisStudy:
             f"({self.reference.label}, {self.reference_dof} DOF, median solve "
             f"{1e3 * self.reference_time:.1f} ms); tolerances tip {self.tip_tolerance:g} m, "
             f"sensors {self.sensor_tolerance:g} m",
-            f"{'basis':<12} {'DOF':>4} {'intervals':>9} {'tip error m':>12} "
+            f"{'basis':<12} {'DOF':>4} {'intervals':>9} {'step':>4} {'tip error m':>12} "
             f"{'sensor error m':>15} {'solve ms':>9}  verdict",
         ]
         for r in self.rows:
@@ -138,7 +140,8 @@ class BasisStudy:
             if best is not None and r is best:
                 verdict += "  <- converged"
             lines.append(
-                f"{r.name:<12} {r.n_dof:>4} {r.basis.intervals:>9} {r.tip_error:>12.3e} "
+                f"{r.name:<12} {r.n_dof:>4} {r.basis.intervals:>9} {r.basis.magnus_order:>4} "
+                f"{r.tip_error:>12.3e} "
                 f"{r.sensor_error:>15.3e} {1e3 * r.solve_time:>9.2f}  {verdict}"
             )
         for label, why in self.left_out:
@@ -148,12 +151,24 @@ class BasisStudy:
         return "\n".join(lines)
 
 
-def default_candidates() -> list[tuple[str, Basis]]:
-    """The paper's basis, then all six strains at orders 2..8 with 8, 16 and 32 intervals."""
+def gauss_points(basis: Basis) -> int:
+    """Gauss points of the kinematics per soft link: intervals times the points
+    of the Magnus step (2 for order 4, 3 for order 6)."""
+    return basis.intervals * (3 if basis.magnus_order == 6 else 2)
+
+
+def default_candidates(
+    orders: Sequence[int] = (2, 3, 4, 5, 6, 7, 8),
+    intervals: Sequence[int] = (8, 16, 32),
+    magnus_orders: Sequence[int] = (4, 6),
+) -> list[tuple[str, Basis]]:
+    """The paper's basis, then all six strains at each of ``orders`` with each
+    of ``intervals`` and each Magnus step of ``magnus_orders``."""
     out: list[tuple[str, Basis]] = [("paper", BASES["paper"])]
-    for order in (2, 3, 4, 5, 6, 7, 8):
-        for intervals in (8, 16, 32):
-            out.append((f"all6-o{order}", all_strains(order, intervals)))
+    for order in orders:
+        for m in magnus_orders:
+            for n in intervals:
+                out.append((f"all6-o{order}", all_strains(order, n, m)))
     return out
 
 
@@ -185,12 +200,15 @@ def default_cases(model: Model, tip_force: float = TIP_FORCE) -> list[Case]:
 
 def _model(text: str, basis: Basis) -> Model:
     """The model of ``text`` on ``basis``, built once per process and basis."""
-    return _cached_model(text, tuple(sorted(basis.strain.items())), basis.intervals)
+    strain = tuple(sorted(basis.strain.items()))
+    return _cached_model(text, strain, basis.intervals, basis.magnus_order)
 
 
 @functools.lru_cache(maxsize=8)
-def _cached_model(text: str, strain: tuple[tuple[str, int], ...], intervals: int) -> Model:
-    return Model.from_toml_str(text, basis=Basis(dict(strain), intervals))
+def _cached_model(
+    text: str, strain: tuple[tuple[str, int], ...], intervals: int, magnus_order: int
+) -> Model:
+    return Model.from_toml_str(text, basis=Basis(dict(strain), intervals, magnus_order))
 
 
 def _solve(text: str, basis: Basis, case: Case) -> Outcome:
@@ -277,7 +295,7 @@ def run(
         rows.append(
             BasisRow(
                 name,
-                Basis(dict(basis.strain), basis.intervals),
+                Basis(dict(basis.strain), basis.intervals, basis.magnus_order),
                 dofs[k + 1],
                 tip_err,
                 sensor_err,
@@ -307,6 +325,7 @@ def summary(study: BasisStudy) -> Mapping[str, object]:
         "reference": {
             "strain": dict(study.reference.strain),
             "intervals": study.reference.intervals,
+            "magnus_order": study.reference.magnus_order,
             "n_dof": study.reference_dof,
         },
         "tip_tolerance_m": study.tip_tolerance,
@@ -318,6 +337,7 @@ def summary(study: BasisStudy) -> Mapping[str, object]:
                 "name": r.name,
                 "strain": dict(r.basis.strain),
                 "intervals": r.basis.intervals,
+                "magnus_order": r.basis.magnus_order,
                 "n_dof": r.n_dof,
                 "tip_error_m": r.tip_error,
                 "sensor_error_m": r.sensor_error,
@@ -327,5 +347,5 @@ def summary(study: BasisStudy) -> Mapping[str, object]:
             }
             for r in study.rows
         ],
-        "converged": None if best is None else best.name + f" ({best.basis.intervals} intervals)",
+        "converged": None if best is None else f"{best.name} ({best.basis.label})",
     }

@@ -19,8 +19,8 @@
     rdsr reproduce [--output-dir DIR] [--no-figures] [--force] [--quiet]
     rdsr view --log EST.mcap --out VIEW.html [--robot FILE] [--max-rows N] [--variant V]
               [--force-scale M_PER_N] [--ellipsoid-scale N] [--force]
-    rdsr basis-study [ROBOT] [--orders 2,3,...] [--intervals 8,16,...] [--workers N]
-                     [--json FILE]
+    rdsr basis-study [ROBOT] [--orders 2,3,...] [--intervals 8,16,...] [--magnus-orders 4,6]
+                     [--workers N] [--json FILE]
     rdsr plan (--targets T.csv | --line X0,Z0,X1,Z1 [--count N] | --paper-trajectory) [--out DIR]
               [--tip-force fx,fy,fz | --weight-g G] [--objective max|min|none] [--paper-bounds]
               [--max-step M] [--sensor-ranges] [--force]   (rdsr.plan_cli; rdsr plan --help)
@@ -257,7 +257,7 @@ def _basis_study(args: argparse.Namespace) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
     from rdsr import basis_study
-    from rdsr.model import BASES, all_strains, paper_robot_text
+    from rdsr.model import all_strains, paper_robot_text
 
     if args.robot is None:
         text = paper_robot_text()
@@ -267,10 +267,16 @@ def _basis_study(args: argparse.Namespace) -> int:
             text = f.read()
     if any(i < 1 for i in args.intervals):
         raise ValueError(f"--intervals: expected integers >= 1, got {args.intervals}")
-    candidates = [("paper", BASES["paper"])] + [
-        (f"all6-o{o}", all_strains(o, i)) for o in args.orders for i in args.intervals
-    ]
-    reference = all_strains(args.reference_order, args.reference_intervals)
+    for flag, orders in (
+        ("--magnus-orders", args.magnus_orders),
+        ("--reference-magnus-order", [args.reference_magnus_order]),
+    ):
+        if any(m not in (4, 6) for m in orders):
+            raise ValueError(f"{flag}: expected 4 or 6, got {orders}")
+    candidates = basis_study.default_candidates(args.orders, args.intervals, args.magnus_orders)
+    reference = all_strains(
+        args.reference_order, args.reference_intervals, args.reference_magnus_order
+    )
     if args.json:
         _check_outputs(args, [("--json", args.json)], [args.robot])
     t0 = time.perf_counter()
@@ -978,6 +984,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="Magnus intervals of the candidates (default 8,16,32)",
     )
     bst.add_argument(
+        "--magnus-orders",
+        type=_orders,
+        default=[4, 6],
+        metavar="4,6",
+        help="Magnus step orders of the candidates, 4 and/or 6 (default 4,6)",
+    )
+    bst.add_argument(
         "--reference-order",
         type=_integer(0),
         default=10,
@@ -990,6 +1003,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=64,
         metavar="N",
         help="intervals of the reference (default 64)",
+    )
+    bst.add_argument(
+        "--reference-magnus-order",
+        type=_integer(4),
+        default=6,
+        metavar="N",
+        help="Magnus step order of the reference, 4 or 6 (default 6)",
     )
     bst.add_argument(
         "--tip-tol",

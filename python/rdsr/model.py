@@ -71,16 +71,22 @@ class Basis(NamedTuple):
             ``bend_y``, ``bend_z``, ``elongation``, ``shear_y``, ``shear_z``);
             an absent component is inactive (held at its straight, unstretched value).
         intervals: Magnus intervals per soft link.
+        magnus_order: order of the Magnus step of every interval: 4 (two Gauss
+            points, the GVS papers' step) or 6 (three Gauss points; a smooth
+            strain field needs far fewer intervals for the same error).
     """
 
     strain: Mapping[str, int]
     intervals: int
+    magnus_order: int = 4
 
     @property
     def label(self) -> str:
-        """E.g. ``"torsion 4, bend_y 4, ..., 16 intervals"``."""
+        """E.g. ``"torsion 4, bend_y 4, ..., 16 intervals"`` (``"... 8 sixth-order
+        intervals"`` with the sixth-order step)."""
         comps = ", ".join(f"{c} {o}" for c, o in self.strain.items())
-        return f"{comps}, {self.intervals} intervals"
+        step = " sixth-order" if self.magnus_order == 6 else ""
+        return f"{comps}, {self.intervals}{step} intervals"
 
 
 STRAIN_COMPONENTS: tuple[str, ...] = (
@@ -93,23 +99,25 @@ STRAIN_COMPONENTS: tuple[str, ...] = (
 )
 
 
-def all_strains(order: int, intervals: int) -> Basis:
-    """The basis with all six strain components at ``order`` and ``intervals`` per link."""
-    return Basis({c: order for c in STRAIN_COMPONENTS}, intervals)
+def all_strains(order: int, intervals: int, magnus_order: int = 4) -> Basis:
+    """The basis with all six strain components at ``order`` and ``intervals``
+    per link, Magnus steps of order ``magnus_order`` (4 or 6)."""
+    return Basis({c: order for c in STRAIN_COMPONENTS}, intervals, magnus_order)
 
 
 #: Named bases (``basis=`` of :meth:`Model.paper`, :meth:`Model.from_toml` and
 #: :meth:`Model.from_toml_str`). ``"paper"``: the paper's, bending and elongation
 #: only (18 coordinates on the bundled robot); it is off by up to about a
 #: centimetre at the tip of the bundled soft arm because that silicone is soft in
-#: torsion and shear. ``"converged"``: the smallest basis that keeps the bundled
-#: robot's tip within 1 um and every sensor length within 1e-3 mm of a much richer
-#: basis over the paper's configurations S1..S7, unloaded and with 2 N tip forces
-#: (chosen by :func:`rdsr.basis_study.run`, ``rdsr basis-study``; see
-#: docs/basis.md). For another robot, run that study on its file.
+#: torsion and shear. ``"converged"`` (all six strains at order 7, 8 sixth-order
+#: Magnus intervals per link: 96 coordinates): the smallest and cheapest basis that
+#: keeps the bundled robot's tip within 1 um and every sensor length within 1e-3 mm
+#: of a much richer basis over the paper's configurations S1..S7, unloaded and with
+#: 2 N tip forces (chosen by :func:`rdsr.basis_study.run`, ``rdsr basis-study``;
+#: see docs/basis.md). For another robot, run that study on its file.
 BASES: Mapping[str, Basis] = {
     "paper": Basis({"bend_y": 3, "bend_z": 3, "elongation": 0}, 8),
-    "converged": all_strains(7, 32),
+    "converged": all_strains(7, 8, magnus_order=6),
 }
 
 BasisArg = Union[None, str, Basis, Mapping[str, object]]
@@ -126,12 +134,18 @@ def _basis(basis: BasisArg) -> Basis | None:
         return BASES[basis]
     if isinstance(basis, Basis):
         b = basis
-    elif isinstance(basis, Mapping) and set(basis) == {"strain", "intervals"}:
-        b = Basis(basis["strain"], basis["intervals"])  # type: ignore[arg-type]
+    elif isinstance(basis, Mapping) and (
+        {"strain", "intervals"} <= set(basis) <= {"strain", "intervals", "magnus_order"}
+    ):
+        b = Basis(
+            basis["strain"],  # type: ignore[arg-type]
+            basis["intervals"],  # type: ignore[arg-type]
+            basis.get("magnus_order", 4),  # type: ignore[arg-type]
+        )
     else:
         raise TypeError(
-            "basis: expected None, a name, a Basis or a mapping with keys 'strain' and "
-            f"'intervals', got {basis!r}"
+            "basis: expected None, a name, a Basis or a mapping with keys 'strain', "
+            f"'intervals' (and optionally 'magnus_order'), got {basis!r}"
         )
     if not isinstance(b.strain, Mapping) or not b.strain:
         raise ValueError(
@@ -146,7 +160,9 @@ def _basis(basis: BasisArg) -> Basis | None:
             raise ValueError(f"basis.strain[{c!r}]: expected an order (int >= 0), got {o!r}")
     if isinstance(b.intervals, bool) or not isinstance(b.intervals, int) or b.intervals < 1:
         raise ValueError(f"basis.intervals: expected an int >= 1, got {b.intervals!r}")
-    return Basis(dict(b.strain), b.intervals)
+    if isinstance(b.magnus_order, bool) or b.magnus_order not in (4, 6):
+        raise ValueError(f"basis.magnus_order: expected 4 or 6, got {b.magnus_order!r}")
+    return Basis(dict(b.strain), b.intervals, b.magnus_order)
 
 
 def with_basis(text: str, basis: BasisArg) -> str:
@@ -156,7 +172,7 @@ def with_basis(text: str, basis: BasisArg) -> str:
     b = _basis(basis)
     if b is None:
         return text
-    return _core.robot_file_with_basis(text, dict(b.strain), b.intervals)
+    return _core.robot_file_with_basis(text, dict(b.strain), b.intervals, b.magnus_order)
 
 
 #: Linearisations of the sensitivity ellipsoid (docs/method.md section 6): the

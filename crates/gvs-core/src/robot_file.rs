@@ -366,12 +366,13 @@ impl BasisChoice {
     }
 
     /// The "converged" preset of the bundled two-module robot: all six strains
-    /// at order 7 with 32 intervals per link, the smallest basis that keeps the
-    /// tip within 1 um and every sensor length within 1e-3 mm of a much richer
-    /// one over the paper's configurations (chosen by `rdsr basis-study`; see
-    /// docs/basis.md). Python's `rdsr.BASES["converged"]` is the same basis.
+    /// at order 7 with 8 sixth-order Magnus intervals per link, the smallest
+    /// and cheapest basis that keeps the tip within 1 um and every sensor length
+    /// within 1e-3 mm of a much richer one over the paper's configurations
+    /// (chosen by `rdsr basis-study`; see docs/basis.md). Python's
+    /// `rdsr.BASES["converged"]` is the same basis.
     pub fn bundled_converged() -> Self {
-        Self::all_strains(7, 32)
+        Self::all_strains(7, 8).with_magnus_order(6)
     }
 }
 

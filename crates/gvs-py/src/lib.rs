@@ -335,13 +335,19 @@ fn model_limits(d: Option<&Bound<'_, PyDict>>) -> PyResult<gvs_core::Limits> {
 }
 
 /// The basis of a model in words: per soft link its active strain components
-/// with their orders and its Magnus intervals, then the number of coordinates,
-/// e.g. `"module1: bend_y 3, bend_z 3, elongation 0, 8 intervals; ...; 18 DOF"`.
+/// with their orders and its Magnus intervals (with the step's order when it
+/// is the sixth-order one), then the number of coordinates, e.g.
+/// `"module1: bend_y 3, bend_z 3, elongation 0, 8 intervals; ...; 18 DOF"` or
+/// `"module1: torsion 7, ..., 12 sixth-order intervals; ...; 96 DOF"`.
 pub(crate) fn basis_description(model: &gvs_core::Model) -> String {
     let mut parts = Vec::new();
+    let step = match model.magnus_order() {
+        gvs_core::model::MagnusOrder::Fourth => "",
+        gvs_core::model::MagnusOrder::Sixth => " sixth-order",
+    };
     for (name, orders, intervals) in strain_orders(model) {
         let comps: Vec<String> = orders.iter().map(|(c, o)| format!("{c} {o}")).collect();
-        parts.push(format!("{name}: {}, {intervals} intervals", comps.join(", ")));
+        parts.push(format!("{name}: {}, {intervals}{step} intervals", comps.join(", ")));
     }
     parts.push(format!("{} DOF", model.n_dof));
     parts.join("; ")

@@ -217,6 +217,57 @@ helix_turns_per_m = 3.0
     assert!(errs[2] < 1e-9, "GVS off the Cosserat solution by {:.3e} m", errs[2]);
 }
 
+#[test]
+fn sixth_order_step_converges_to_the_pointwise_cosserat_solution_at_sixth_order() {
+    // The helical-tendon link of the test above with the sixth-order Magnus
+    // step (three Gauss points per interval, the masses and the step's
+    // tangent with it), against the same pointwise Cosserat solution.
+    let text = |intervals: usize| {
+        format!(
+            r#"
+[discretization]
+intervals = {intervals}
+length_points = 4
+magnus_order = 6
+[[links]]
+name = "l"
+type = "soft"
+length = 0.2
+strain = {{ torsion = 8, bend_y = 8, bend_z = 8, elongation = 8, shear_y = 8, shear_z = 8 }}
+stiffness = {{ GJ = 0.0128, EIy = 0.0192, EIz = 0.0192, EA = 49.0, GAy = 14.7, GAz = 14.7 }}
+[[actuators]]
+name = "helix"
+control = "force"
+radius = 0.01
+angle_deg = 30.0
+start = 0.0
+end = 0.2
+helix_turns_per_m = 3.0
+"#
+        )
+    };
+    let tension = 2.0;
+    let shot = Cosserat::new(&Model::from_toml_str(&text(1)).unwrap(), 2000).solve(
+        &[tension],
+        &Vector3::zeros(),
+        &Vector3::zeros(),
+        &Vector3::zeros(),
+    );
+    let mut errs = Vec::new();
+    for intervals in [4usize, 8, 16] {
+        let model = Model::from_toml_str(&text(intervals)).unwrap();
+        let ws = solve(&model, &[tension], &[], Vector3::zeros());
+        let g = tip_frame(&model, ws.q());
+        let (ep, er) = ((g.p - shot.tip).norm(), (g.r - shot.tip_r).abs().max());
+        println!("order 8, {intervals} sixth-order intervals: tip position error {ep:.3e} m, rotation error {er:.3e}");
+        errs.push(ep.max(er * 0.2));
+    }
+    let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    println!("observed orders {orders:?}");
+    assert!(orders[0] > 5.5 && orders[0] < 7.0, "not sixth order in the intervals: {errs:?}");
+    assert!(errs[2] < 1e-11, "GVS off the Cosserat solution by {:.3e} m", errs[2]);
+}
+
 /// The paper robot with all six strains of order `p` and `intervals` per module.
 pub fn paper_all_strains(p: usize, intervals: usize, length_points: usize) -> Model {
     let strain = format!(
@@ -254,6 +305,10 @@ fn paper_robot_converged_basis_matches_the_shooting_solution() {
         .sum();
     assert!((physical.total_mass() - distributed).abs() < 1e-15);
     let models = [paper_all_strains(6, 16, 3), paper_all_strains(6, 32, 3)];
+    let preset = Model::from_toml_str(
+        &gvs_core::robot_file::with_basis(PAPER, &gvs_core::robot_file::BasisChoice::bundled_converged()).unwrap(),
+    )
+    .unwrap();
     for (name, rods) in [CONFIGURATIONS[0], CONFIGURATIONS[2], CONFIGURATIONS[6]] {
         let act = physical.actuation_from_rod_lengths(&rods).unwrap();
         let shot = Cosserat::new(&physical, 400).solve(&act, &physical.gravity, &Vector3::zeros(), &Vector3::zeros());
@@ -278,5 +333,12 @@ fn paper_robot_converged_basis_matches_the_shooting_solution() {
         assert!(errs[1].0 < errs[0].0 / 8.0 && errs[1].1 < errs[0].1 / 8.0, "{name}: no convergence: {errs:?}");
         assert!(errs[1].0 < 2e-8, "{name}: tip off the shooting solution by {:.3e} m", errs[1].0);
         assert!(errs[1].1 < 6e-7, "{name}: rod forces off the shooting solution by {:.3e} N", errs[1].1);
+        // The "converged" preset (order 7, 8 sixth-order intervals per module),
+        // with a quarter of the intervals, is as close as 32 fourth-order ones.
+        let ws = solve(&preset, &act, &[], preset.gravity);
+        let e_tip = (tip_frame(&preset, ws.q()).p - shot.tip).norm();
+        let e_u = ws.u().iter().zip(&shot.u).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        println!("  the converged preset: tip error {e_tip:.2e} m, rod force error {e_u:.2e} N");
+        assert!(e_tip < 1e-8 && e_u < 1e-7, "{name}: preset off the shooting solution: {e_tip:.3e} m, {e_u:.3e} N");
     }
 }
