@@ -171,43 +171,53 @@ fn moments_to_points<T: Real>(v: &[Vector6<T>; 3], h: f64) -> [Vector6<T>; 3] {
     })
 }
 
-/// Strains at the Gauss points of a soft link's step (`m.points()` of them;
-/// the rest repeat the last).
-#[inline]
-fn strains<T: Real>(
+/// Strains at the Gauss points of a soft link's step into `xi` (`m.points()`
+/// of them; the rest keep their values). Written in place: the strains are
+/// kept in the chain's record, and moving the array by value costs a copy.
+#[inline(always)]
+fn strains_into<T: Real>(
     basis: &StrainBasis,
     b: &[BasisPoint; MAX_GAUSS],
     q: &[T],
     m: MagnusOrder,
-) -> [Vector6<T>; MAX_GAUSS] {
-    let x0 = basis.strain(&b[0], q);
-    let x1 = basis.strain(&b[1], q);
-    let x2 = if m == MagnusOrder::Sixth { basis.strain(&b[2], q) } else { x1 };
-    [x0, x1, x2]
+    xi: &mut [Vector6<T>; MAX_GAUSS],
+) {
+    xi[0] = basis.strain(&b[0], q);
+    xi[1] = basis.strain(&b[1], q);
+    if m == MagnusOrder::Sixth {
+        xi[2] = basis.strain(&b[2], q);
+    }
 }
 
 /// Forward pass: fills every node frame of `buf` for coordinates `q`.
 pub fn forward<T: Real>(model: &Model, buf: &mut ChainBuffer<T>, q: &[T]) {
     buf.nodes[0] = model.base.cast();
     for (si, seg) in model.segments.iter().enumerate() {
-        let (om, xi) = segment_step(model, si, seg, q);
+        let om = segment_step(model, si, seg, q, &mut buf.xi[si]);
         let e = exp(&om);
         buf.omega[si] = om;
         buf.step[si] = e;
-        buf.xi[si] = xi;
         buf.nodes[si + 1] = buf.nodes[si].compose(&e);
     }
 }
 
-fn segment_step<T: Real>(model: &Model, si: usize, seg: &Segment, q: &[T]) -> (Vector6<T>, [Vector6<T>; MAX_GAUSS]) {
+/// The step `Omega` of segment `si`, its Gauss-point strains into `xi`.
+fn segment_step<T: Real>(
+    model: &Model,
+    si: usize,
+    seg: &Segment,
+    q: &[T],
+    xi: &mut [Vector6<T>; MAX_GAUSS],
+) -> Vector6<T> {
     match &model.links[seg.link].kind {
         LinkKind::Soft(s) => {
-            let xi = strains(&s.basis, &model.segment_basis[si], &q[s.dof_offset..], s.magnus);
-            (magnus(&xi, seg.h, s.magnus), xi)
+            strains_into(&s.basis, &model.segment_basis[si], &q[s.dof_offset..], s.magnus, xi);
+            magnus(xi, seg.h, s.magnus)
         }
         LinkKind::Rigid(r) => {
             let tw = r.twist.map(T::c);
-            (tw, [tw * T::c(1.0 / seg.h); MAX_GAUSS])
+            *xi = [tw * T::c(1.0 / seg.h); MAX_GAUSS];
+            tw
         }
     }
 }
@@ -215,15 +225,24 @@ fn segment_step<T: Real>(model: &Model, si: usize, seg: &Segment, q: &[T]) -> (V
 /// The partial step from a point's segment start to the point: `Omega_p` and
 /// the strains at its Gauss points.
 pub fn partial_step<T: Real>(model: &Model, p: &ChainPoint, q: &[T]) -> (Vector6<T>, [Vector6<T>; MAX_GAUSS]) {
+    let mut xi = [Vector6::zeros(); MAX_GAUSS];
+    let om = partial_step_into(model, p, q, &mut xi);
+    (om, xi)
+}
+
+/// [`partial_step`] writing the Gauss-point strains into `xi`; returns `Omega_p`.
+#[inline]
+fn partial_step_into<T: Real>(model: &Model, p: &ChainPoint, q: &[T], xi: &mut [Vector6<T>; MAX_GAUSS]) -> Vector6<T> {
     let seg = &model.segments[p.segment];
     match &model.links[seg.link].kind {
         LinkKind::Soft(s) => {
-            let xi = strains(&s.basis, &p.b, &q[s.dof_offset..], s.magnus);
-            (magnus(&xi, p.a, s.magnus), xi)
+            strains_into(&s.basis, &p.b, &q[s.dof_offset..], s.magnus, xi);
+            magnus(xi, p.a, s.magnus)
         }
         LinkKind::Rigid(r) => {
             let tw = r.twist.map(T::c);
-            (tw * T::c(p.a / seg.h), [tw * T::c(1.0 / seg.h); MAX_GAUSS])
+            *xi = [tw * T::c(1.0 / seg.h); MAX_GAUSS];
+            tw * T::c(p.a / seg.h)
         }
     }
 }
@@ -327,6 +346,7 @@ fn external_forces_recorded<T: Real>(
     }
     let ag = gravity.map(T::c);
     let mut w_next = Vector6::<T>::zeros();
+    let mut scratch = PointStep::identity();
     for si in (0..model.segments.len()).rev() {
         let seg = &model.segments[si];
         let soft = match &model.links[seg.link].kind {
@@ -352,36 +372,42 @@ fn external_forces_recorded<T: Real>(
         let mut w = v;
         let node_rt = buf.nodes[si].r.transpose();
         // Forces in the node frame; each point rotates them once more (mat-vec, not mat-mat).
-        let add_point =
-            |p: &ChainPoint, force_n: Vector3<T>, moment_n: Vector3<T>, w: &mut Vector6<T>, out: &mut [T]| {
-                let (om, xi) = partial_step(model, p, q);
-                let gp = exp(&om);
-                let step = PointStep { om, xi, g: gp };
-                let gt = gp.r.transpose();
-                let wp = join(&(gt * moment_n), &(gt * force_n));
-                let wt = gp.coad_inv_t_apply(&wp);
-                if let Some(s) = soft {
-                    let y = tangent_t_apply(&om, &wt);
-                    add_s_transpose(&s.basis, &p.b, &xi, p.a, s.magnus, &y, &mut out[s.dof_offset..]);
-                }
-                *w += wt;
-                step
-            };
+        // Each point's partial step is computed into `step`: its record slot, or a
+        // scratch one when nothing is recorded.
+        let add_point = |p: &ChainPoint,
+                         force_n: Vector3<T>,
+                         moment_n: Vector3<T>,
+                         w: &mut Vector6<T>,
+                         out: &mut [T],
+                         step: &mut PointStep<T>| {
+            step.om = partial_step_into(model, p, q, &mut step.xi);
+            step.g = exp(&step.om);
+            let gt = step.g.r.transpose();
+            let wp = join(&(gt * moment_n), &(gt * force_n));
+            let wt = step.g.coad_inv_t_apply(&wp);
+            if let Some(s) = soft {
+                let y = tangent_t_apply(&step.om, &wt);
+                add_s_transpose(&s.basis, &p.b, &step.xi, p.a, s.magnus, &y, &mut out[s.dof_offset..]);
+            }
+            *w += wt;
+        };
         if gravity.norm_squared() > 0.0 {
             let (a, b) = model.mass_ranges[si];
             let ag_n = node_rt * ag;
             for (i, mp) in model.mass_points[a..b].iter().enumerate() {
-                let step = add_point(&mp.point, ag_n * T::c(mp.mass), Vector3::zeros(), &mut w, out);
-                if let Some((_, steps)) = record.as_mut() {
-                    steps.mass[a + i] = step;
-                }
+                let step = match record.as_mut() {
+                    Some((_, steps)) => &mut steps.mass[a + i],
+                    None => &mut scratch,
+                };
+                add_point(&mp.point, ag_n * T::c(mp.mass), Vector3::zeros(), &mut w, out, step);
             }
         }
         for (i, l) in loads.iter().enumerate().filter(|(_, l)| l.point.segment == si) {
-            let step = add_point(&l.point, node_rt * l.force.map(T::c), node_rt * l.moment.map(T::c), &mut w, out);
-            if let Some((_, steps)) = record.as_mut() {
-                steps.loads[i] = step;
-            }
+            let step = match record.as_mut() {
+                Some((_, steps)) => &mut steps.loads[i],
+                None => &mut scratch,
+            };
+            add_point(&l.point, node_rt * l.force.map(T::c), node_rt * l.moment.map(T::c), &mut w, out, step);
         }
         w_next = w;
     }
@@ -766,13 +792,12 @@ impl<const G: usize> SoftStep<G> {
                             *o += coef[0] * x1 + coef[1] * x2;
                         }
                     } else {
-                        for (r, o) in col.iter_mut().enumerate() {
-                            let i = i0 + r;
-                            let mut acc = 0.0;
-                            for (a, ca) in coef.iter().enumerate() {
-                                acc += ca * self.phi[a][i];
-                            }
-                            *o += acc;
+                        // (A slice, not the array: `phi[2]` must not be indexed when G = 2.)
+                        let phi: &[[f64; MAX_LINK_DOF]] = &self.phi;
+                        let (p1, p2, p3) = (&phi[0][i0..i1], &phi[1][i0..i1], &phi[2][i0..i1]);
+                        let c = [coef[0], coef[1], coef[G - 1]];
+                        for (((o, x1), x2), x3) in col.iter_mut().zip(p1).zip(p2).zip(p3) {
+                            *o += c[0] * x1 + c[1] * x2 + c[2] * x3;
                         }
                     }
                 }

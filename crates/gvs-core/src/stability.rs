@@ -113,21 +113,27 @@ pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bo
                 buf.b[(i, c)] -= d * buf.v[i];
             }
         }
-        // H <- P H P = H - v x^T - x v^T, x = beta H v - (beta^2 v^T H v / 2) v.
-        for i in 0..n {
-            let mut acc = 0.0;
-            for k in j..n {
-                acc += buf.h[(i, k)] * buf.v[k];
+        // H <- P H P = H - v x^T - x v^T, x = beta H v - (beta^2 v^T H v / 2) v, on
+        // the trailing block [j.., j..] only: v vanishes above j, and the rows and
+        // columns before j are never read again. H stays symmetric, so H v is a
+        // sum of its (contiguous) columns.
+        let hs = buf.h.as_mut_slice();
+        let (v, w) = (&buf.v[j..n], &mut buf.w[j..n]);
+        w.fill(0.0);
+        for (k, vk) in v.iter().enumerate() {
+            let col = &hs[(j + k) * n + j..(j + k) * n + n];
+            for (wi, hik) in w.iter_mut().zip(col) {
+                *wi += hik * vk;
             }
-            buf.w[i] = beta * acc;
         }
-        let vw: f64 = (j..n).map(|i| buf.v[i] * buf.w[i]).sum();
-        for i in 0..n {
-            buf.w[i] -= 0.5 * beta * vw * buf.v[i];
+        let vw: f64 = v.iter().zip(w.iter()).map(|(a, b)| a * b).sum::<f64>() * beta;
+        for (wi, vi) in w.iter_mut().zip(v) {
+            *wi = beta * *wi - 0.5 * beta * vw * vi;
         }
-        for c in 0..n {
-            for r in 0..n {
-                buf.h[(r, c)] -= buf.v[r] * buf.w[c] + buf.w[r] * buf.v[c];
+        for (k, (vc, wc)) in v.iter().zip(w.iter()).enumerate() {
+            let col = &mut hs[(j + k) * n + j..(j + k) * n + n];
+            for ((h, vr), wr) in col.iter_mut().zip(v).zip(w.iter()) {
+                *h -= vr * wc + wr * vc;
             }
         }
     }
