@@ -504,6 +504,7 @@ fn evaluate(model: &Model, ws: &mut Workspace, opts: &SolveOptions) -> (f64, boo
     let floor = 1e-14 * ws.k_max;
     let rel = eq_max / (scale + floor);
     ws.residual_norm = rel.max(len_max / model.length);
+    ws.residual_scale = scale + floor;
     let converged = eq_max <= opts.tolerance * scale + floor && len_max <= opts.length_tolerance;
     let mut merit = 0.0;
     for r in &res[..n] {
@@ -698,8 +699,17 @@ fn newton(
     // refactorised): a warm start near it converges superlinearly in a few
     // residual evaluations. Each step must cut the merit (the squared residual)
     // by 16, or the chord is abandoned for full Newton.
+    //
+    // The answer is verified with an exact tangent at (or, after a small final
+    // Newton step, next to) the solution, so a Jacobian is assembled anyway:
+    // once the residual is small enough that one Newton step should converge
+    // (its contraction estimated as the chord's, times how far the iterate
+    // still is from the solution relative to where the chord began), the chord
+    // hands over to Newton, whose tangent then serves the verification (only
+    // when the stability is checked: otherwise no tangent is needed at the end).
     if ws.jacobian_factored && opts.chord_steps > 0 && !converged {
         let mut chord = 0;
+        let start_norm = ws.residual_norm;
         while !converged && chord < opts.chord_steps {
             for i in 0..m {
                 ws.dz[i] = -ws.residual[i];
@@ -726,8 +736,15 @@ fn newton(
             if !step_turn_ok(ws, opts) {
                 return Attempt::Failed(TURN_EXCEEDED);
             }
+            let contraction = (mt / merit).sqrt();
             merit = mt;
             converged = ct;
+            if !converged
+                && opts.check_stability
+                && newton_should_converge(ws, n, opts, contraction * ws.residual_norm / start_norm)
+            {
+                break;
+            }
         }
     }
     for _ in 0..opts.max_iterations {
@@ -847,6 +864,17 @@ fn newton(
     } else {
         Attempt::Failed("iteration limit reached")
     }
+}
+
+/// Whether the current residual, scaled by `factor` (a predicted Newton
+/// contraction), would pass the convergence test of [`evaluate`] ten times over.
+fn newton_should_converge(ws: &Workspace, n: usize, opts: &SolveOptions, factor: f64) -> bool {
+    if !(factor.is_finite() && factor < 1.0) {
+        return false;
+    }
+    let eq_max = ws.residual[..n].iter().fold(0.0f64, |a, r| a.max(r.abs()));
+    let len_max = ws.residual[n..].iter().fold(0.0f64, |a, r| a.max(r.abs()));
+    eq_max * factor <= 0.1 * opts.tolerance * ws.residual_scale && len_max * factor <= 0.1 * opts.length_tolerance
 }
 
 /// Turns the chord correction `ws.dz = -J0^-1 r` of chord step `k` into the

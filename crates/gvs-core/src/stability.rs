@@ -8,14 +8,18 @@
 //! be positive definite on `{dq : B_L^T dq = 0}`. We form `Z^T H_s Z` (with
 //! `H_s = (H + H^T) / 2`, so that the non-conservative part of global-frame
 //! moments does not count as stiffness) with `Z` an orthonormal basis of that
-//! null space from a Householder QR of `B_L`, and take its smallest eigenvalue
-//! (faer's self-adjoint eigensolver into preallocated storage: no allocation).
+//! null space from a Householder QR of `B_L`, and take its smallest and largest
+//! eigenvalues: faer's Householder tridiagonalisation (into preallocated
+//! storage: no allocation), then bisection on the Sturm sequence of the
+//! tridiagonal matrix for the two extreme eigenvalues only (to an absolute
+//! accuracy of a few units of rounding of its norm, as a full eigensolver; the
+//! other eigenvalues are never needed).
 //! By Sylvester's law of inertia this is the same test as "the bordered KKT
 //! matrix `[[H, B_L], [B_L^T, 0]]` has exactly `n_L` negative eigenvalues".
 
-use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
+use faer::linalg::evd::tridiag::{tridiag_in_place, tridiag_in_place_scratch};
+use faer::linalg::qr::no_pivoting::factor::recommended_block_size;
 use faer::{Mat, Par};
 use nalgebra::DMatrix;
 
@@ -28,12 +32,20 @@ pub const STABILITY_TOLERANCE: f64 = 1e-12;
 pub struct StabilityBuffer {
     n: usize,
     nl: usize,
-    h: DMatrix<f64>,
     b: DMatrix<f64>,
-    v: Vec<f64>,
-    w: Vec<f64>,
+    /// Householder vectors `V` (n x nl, column-major), `W = H V`, `U`.
+    vmat: Vec<f64>,
+    wmat: Vec<f64>,
+    umat: Vec<f64>,
+    /// The compact-WY factor `T`, `V^T X` and `N` (nl x nl, column-major), scratch `y`.
+    t: Vec<f64>,
+    vx: Vec<f64>,
+    nmat: Vec<f64>,
+    y: Vec<f64>,
     p: Mat<f64>,
-    s: Diag<f64>,
+    householder: Mat<f64>,
+    diag: Vec<f64>,
+    offdiag2: Vec<f64>,
     stack: MemBuffer,
 }
 
@@ -47,16 +59,23 @@ impl StabilityBuffer {
     /// Storage for `n` coordinates and `nl` length constraints.
     pub fn new(n: usize, nl: usize) -> Self {
         let p = n.saturating_sub(nl);
-        let req = self_adjoint_evd_scratch::<f64>(p, ComputeEigenvectors::No, Par::Seq, Default::default());
+        let req = tridiag_in_place_scratch::<f64>(p, Par::Seq, Default::default());
+        let bs = recommended_block_size::<f64>(p, p).max(1);
         Self {
             n,
             nl,
-            h: DMatrix::zeros(n, n),
             b: DMatrix::zeros(n, nl),
-            v: vec![0.0; n],
-            w: vec![0.0; n],
+            vmat: vec![0.0; n * nl],
+            wmat: vec![0.0; n * nl],
+            umat: vec![0.0; n * nl],
+            t: vec![0.0; nl * nl],
+            vx: vec![0.0; nl * nl],
+            nmat: vec![0.0; nl * nl],
+            y: vec![0.0; nl],
             p: Mat::zeros(p, p),
-            s: Diag::zeros(p),
+            householder: Mat::zeros(bs, p.saturating_sub(1)),
+            diag: vec![0.0; p],
+            offdiag2: vec![0.0; p],
             stack: MemBuffer::new(req),
         }
     }
@@ -69,20 +88,24 @@ impl StabilityBuffer {
 /// `(false, NaN, NaN)`.
 pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bool, f64, f64) {
     let (n, nl) = (buf.n, buf.nl);
+    let m = jac.nrows();
+    let js = jac.as_slice();
+    // Column-major entry (i, j) of the bordered Jacobian.
+    let at = |i: usize, j: usize| js[j * m + i];
     for j in 0..n {
-        for i in 0..n {
-            buf.h[(i, j)] = 0.5 * (jac[(i, j)] + jac[(j, i)]);
-        }
         for l in 0..nl {
-            buf.b[(j, l)] = jac[(j, n + l)];
+            buf.b[(j, l)] = at(j, n + l);
         }
     }
-    if buf.h.iter().chain(buf.b.iter()).any(|v| !v.is_finite()) {
+    if (0..n).any(|j| js[j * m..j * m + n].iter().any(|v| !v.is_finite())) || buf.b.iter().any(|v| !v.is_finite()) {
         return (false, f64::NAN, f64::NAN);
     }
-    // Householder QR of B_L; each reflector P = I - beta v v^T is applied to H
-    // from both sides, so that the trailing block of H becomes Z^T H Z.
-    for j in 0..nl.min(n) {
+    // Householder QR of B_L: Q = P_0 ... P_{k-1}, P_j = I - beta_j v_j v_j^T, in
+    // compact WY form Q = I - V T V^T (T upper triangular); Z = Q[:, nl..].
+    let k = nl.min(n);
+    buf.vmat.fill(0.0);
+    buf.t.fill(0.0);
+    for j in 0..k {
         let mut norm2 = 0.0;
         for i in j..n {
             norm2 += buf.b[(i, j)] * buf.b[(i, j)];
@@ -93,11 +116,10 @@ pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bo
         }
         let a = buf.b[(j, j)];
         let alpha = if a >= 0.0 { -norm } else { norm };
-        for i in 0..n {
-            buf.v[i] = if i < j { 0.0 } else { buf.b[(i, j)] };
-        }
-        buf.v[j] = a - alpha;
-        let vv: f64 = buf.v[j..].iter().map(|x| x * x).sum();
+        let v = &mut buf.vmat[j * n..(j + 1) * n];
+        v[j..].copy_from_slice(&buf.b.as_slice()[j * n + j..(j + 1) * n]);
+        v[j] = a - alpha;
+        let vv: f64 = v[j..].iter().map(|x| x * x).sum();
         if vv == 0.0 {
             continue;
         }
@@ -106,72 +128,187 @@ pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bo
         for c in j..nl {
             let mut d = 0.0;
             for i in j..n {
-                d += buf.v[i] * buf.b[(i, c)];
+                d += v[i] * buf.b[(i, c)];
             }
             d *= beta;
             for i in j..n {
-                buf.b[(i, c)] -= d * buf.v[i];
+                buf.b[(i, c)] -= d * v[i];
             }
         }
-        // H <- P H P = H - v x^T - x v^T, x = beta H v - (beta^2 v^T H v / 2) v, on
-        // the trailing block [j.., j..] only: v vanishes above j, and the rows and
-        // columns before j are never read again. H stays symmetric, so H v is a
-        // sum of its (contiguous) columns.
-        let hs = buf.h.as_mut_slice();
-        let (v, w) = (&buf.v[j..n], &mut buf.w[j..n]);
-        w.fill(0.0);
-        for (k, vk) in v.iter().enumerate() {
-            let col = &hs[(j + k) * n + j..(j + k) * n + n];
-            for (wi, hik) in w.iter_mut().zip(col) {
-                *wi += hik * vk;
-            }
+        // T[0..j, j] = -beta T[0..j, 0..j] V[:, 0..j]^T v_j, T[j, j] = beta.
+        let (before, vj) = buf.vmat.split_at(j * n);
+        let vj = &vj[..n];
+        for (l, x) in buf.y.iter_mut().take(j).enumerate() {
+            *x = before[l * n..(l + 1) * n].iter().zip(vj).map(|(a, b)| a * b).sum();
         }
-        let vw: f64 = v.iter().zip(w.iter()).map(|(a, b)| a * b).sum::<f64>() * beta;
-        for (wi, vi) in w.iter_mut().zip(v) {
-            *wi = beta * *wi - 0.5 * beta * vw * vi;
-        }
-        for (k, (vc, wc)) in v.iter().zip(w.iter()).enumerate() {
-            let col = &mut hs[(j + k) * n + j..(j + k) * n + n];
-            for ((h, vr), wr) in col.iter_mut().zip(v).zip(w.iter()) {
-                *h -= vr * wc + wr * vc;
+        for i in 0..j {
+            let mut acc = 0.0;
+            for l in i..j {
+                acc += buf.t[l * k + i] * buf.y[l];
             }
+            buf.t[j * k + i] = -beta * acc;
+        }
+        buf.t[j * k + j] = beta;
+    }
+    // Q^T H Q = H - U V^T - V U^T with W = H V, X = W T, N = T^T (V^T W) T,
+    // U = X - V N / 2, for H = (J + J^T) / 2 (never formed: W = (J V + J^T V) / 2).
+    buf.wmat.fill(0.0);
+    for c in 0..n {
+        let col = &js[c * m..c * m + n];
+        for l in 0..k {
+            let vcl = buf.vmat[l * n + c];
+            let w = &mut buf.wmat[l * n..(l + 1) * n];
+            let mut dot = 0.0;
+            for ((wi, ji), vi) in w.iter_mut().zip(col).zip(&buf.vmat[l * n..(l + 1) * n]) {
+                *wi += 0.5 * ji * vcl;
+                dot += ji * vi;
+            }
+            w[c] += 0.5 * dot;
+        }
+    }
+    // X = W T into `u`, then M = V^T W, N = T^T M T.
+    for j in 0..k {
+        for i in 0..n {
+            let mut acc = 0.0;
+            for l in 0..=j {
+                acc += buf.wmat[l * n + i] * buf.t[j * k + l];
+            }
+            buf.umat[j * n + i] = acc;
+        }
+    }
+    for a in 0..k {
+        for b in 0..k {
+            // (V^T X)[a][b] = (V^T W T)[a][b]; N = T^T (V^T X).
+            buf.vx[b * k + a] =
+                buf.vmat[a * n..(a + 1) * n].iter().zip(&buf.umat[b * n..(b + 1) * n]).map(|(x, y)| x * y).sum();
+        }
+    }
+    for a in 0..k {
+        for b in 0..k {
+            let mut acc = 0.0;
+            for l in 0..=a {
+                acc += buf.t[a * k + l] * buf.vx[b * k + l];
+            }
+            buf.nmat[b * k + a] = acc;
+        }
+    }
+    for j in 0..k {
+        for i in 0..n {
+            let mut acc = 0.0;
+            for l in 0..k {
+                acc += buf.vmat[l * n + i] * buf.nmat[j * k + l];
+            }
+            buf.umat[j * n + i] -= 0.5 * acc;
         }
     }
     let p = n.saturating_sub(nl);
     if p == 0 {
         return (true, f64::INFINITY, 0.0);
     }
+    // The trailing block: Z^T H Z (its lower triangle, what the tridiagonalisation reads).
     for c in 0..p {
-        for r in 0..p {
-            buf.p[(r, c)] = buf.h[(nl + r, nl + c)];
+        let b = nl + c;
+        for r in c..p {
+            let a = nl + r;
+            let mut x = 0.5 * (at(a, b) + at(b, a));
+            for l in 0..k {
+                x -= buf.umat[l * n + a] * buf.vmat[l * n + b] + buf.vmat[l * n + a] * buf.umat[l * n + b];
+            }
+            buf.p[(r, c)] = x;
         }
     }
     let stack = MemStack::new(&mut buf.stack);
-    if self_adjoint_evd(buf.p.as_ref(), buf.s.as_mut(), None, Par::Seq, stack, Default::default()).is_err() {
-        return (false, f64::NAN, f64::NAN);
-    }
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    tridiag_in_place(buf.p.as_mut(), buf.householder.as_mut(), Par::Seq, stack, Default::default());
     for i in 0..p {
-        let e = buf.s[i];
-        lo = lo.min(e);
-        hi = hi.max(e.abs());
+        buf.diag[i] = buf.p[(i, i)];
+        buf.offdiag2[i] = if i + 1 < p { buf.p[(i + 1, i)].powi(2) } else { 0.0 };
     }
+    let (lo, top) = extreme_eigenvalues(&buf.diag, &buf.offdiag2[..p - 1]);
+    let hi = lo.abs().max(top.abs());
     let stable = lo.is_finite() && lo > STABILITY_TOLERANCE * hi;
     (stable, lo, hi)
+}
+
+/// The smallest and largest eigenvalues of the symmetric tridiagonal matrix with
+/// diagonal `d` and squared off-diagonal `e2`, by bisection on the number of
+/// eigenvalues below a shift (Sylvester's inertia of the `LDL^T` factors of
+/// `T - x I`, as LAPACK's `dstebz`), to an absolute accuracy of `4 eps |T|`.
+fn extreme_eigenvalues(d: &[f64], e2: &[f64]) -> (f64, f64) {
+    let n = d.len();
+    // Gershgorin bounds.
+    let (mut lower, mut upper) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..n {
+        let r = if i > 0 { e2[i - 1].sqrt() } else { 0.0 } + if i + 1 < n { e2[i].sqrt() } else { 0.0 };
+        lower = lower.min(d[i] - r);
+        upper = upper.max(d[i] + r);
+    }
+    let norm = lower.abs().max(upper.abs());
+    let pivmin = f64::MIN_POSITIVE * e2.iter().fold(1.0f64, |a, &b| a.max(b));
+    let tol = 4.0 * f64::EPSILON * norm + 2.0 * pivmin;
+    // Numbers of eigenvalues below x and below y: negative pivots of T - x I and
+    // T - y I, in one pass (two independent division chains overlap).
+    let below = |x: f64, y: f64| {
+        let (mut cx, mut cy) = (0usize, 0usize);
+        let (mut qx, mut qy) = (d[0] - x, d[0] - y);
+        for i in 0..n {
+            if i > 0 {
+                qx = d[i] - x - e2[i - 1] / qx;
+                qy = d[i] - y - e2[i - 1] / qy;
+            }
+            if qx.abs() < pivmin {
+                qx = -pivmin;
+            }
+            if qy.abs() < pivmin {
+                qy = -pivmin;
+            }
+            cx += usize::from(qx < 0.0);
+            cy += usize::from(qy < 0.0);
+        }
+        (cx, cy)
+    };
+    // The smallest eigenvalue is where the count first exceeds 0, the largest
+    // where it reaches n: both brackets are halved in the same pass.
+    let (mut a0, mut b0) = (lower - tol, upper + tol);
+    let (mut a1, mut b1) = (a0, b0);
+    loop {
+        let (m0, m1) = (0.5 * (a0 + b0), 0.5 * (a1 + b1));
+        let open0 = b0 - a0 > tol && m0 > a0 && m0 < b0;
+        let open1 = b1 - a1 > tol && m1 > a1 && m1 < b1;
+        if !open0 && !open1 {
+            break;
+        }
+        let (c0, c1) = below(m0, m1);
+        if open0 {
+            if c0 > 0 {
+                b0 = m0;
+            } else {
+                a0 = m0;
+            }
+        }
+        if open1 {
+            if c1 > n - 1 {
+                b1 = m1;
+            } else {
+                a1 = m1;
+            }
+        }
+    }
+    (0.5 * (a0 + b0), 0.5 * (a1 + b1))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Smallest eigenvalue of Z^T H Z by brute force: an explicit null-space
-    /// basis from nalgebra's SVD and a symmetric eigen-decomposition.
-    fn reference(h: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    /// Smallest and largest |eigenvalue| of Z^T H Z by brute force: an explicit
+    /// null-space basis from nalgebra's SVD and a symmetric eigen-decomposition.
+    fn reference(h: &DMatrix<f64>, b: &DMatrix<f64>) -> (f64, f64) {
         let n = h.nrows();
         let nl = b.ncols();
         let hs = (h + h.transpose()) * 0.5;
+        let extremes = |e: nalgebra::DVector<f64>| (e.min(), e.abs().max());
         if nl == 0 {
-            return hs.symmetric_eigenvalues().min();
+            return extremes(hs.symmetric_eigenvalues());
         }
         let svd = b.transpose().svd(false, true);
         let vt = svd.v_t.unwrap();
@@ -184,7 +321,7 @@ mod tests {
         let z = DMatrix::from_fn(n, cols.len(), |i, c| u[(i, cols[c])]);
         assert_eq!(z.ncols(), n - nl);
         let p = z.transpose() * hs * &z;
-        p.symmetric_eigenvalues().min()
+        extremes(p.symmetric_eigenvalues())
     }
 
     #[test]
@@ -195,7 +332,7 @@ mod tests {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
-        for (n, nl) in [(6, 0), (7, 2), (12, 5), (18, 6)] {
+        for (n, nl) in [(6, 0), (7, 2), (12, 5), (18, 6), (40, 6), (96, 6)] {
             let a = DMatrix::from_fn(n, n, |_, _| rnd());
             let h = &a * a.transpose() - DMatrix::identity(n, n) * 0.8 + DMatrix::from_fn(n, n, |_, _| 0.05 * rnd());
             let b = DMatrix::from_fn(n, nl, |_, _| rnd());
@@ -205,10 +342,23 @@ mod tests {
             jac.view_mut((n, 0), (nl, n)).copy_from(&b.transpose());
             let mut buf = StabilityBuffer::new(n, nl);
             let (stable, lo, hi) = projected_stiffness(&jac, &mut buf);
-            let want = reference(&h, &b);
+            let (want, want_hi) = reference(&h, &b);
             assert!((lo - want).abs() <= 1e-12 * hi.max(1.0), "n {n} nl {nl}: {lo} vs {want}");
+            assert!((hi - want_hi).abs() <= 1e-12 * hi.max(1.0), "n {n} nl {nl}: largest {hi} vs {want_hi}");
             assert_eq!(stable, want > STABILITY_TOLERANCE * hi);
         }
+    }
+
+    #[test]
+    fn repeated_and_split_eigenvalues() {
+        // A multiple eigenvalue (the bisection's count jumps by more than one),
+        // and a tridiagonal that splits (zero off-diagonal entries).
+        let (stable, lo, hi) =
+            projected_stiffness(&(DMatrix::identity(10, 10) * 2.5), &mut StabilityBuffer::new(10, 0));
+        assert!(stable && (lo - 2.5).abs() < 1e-14 && (hi - 2.5).abs() < 1e-14, "{lo} {hi}");
+        let d = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![4.0, -3.0, 4.0, 1e-9, -3.0, 7.0]));
+        let (stable, lo, hi) = projected_stiffness(&d, &mut StabilityBuffer::new(6, 0));
+        assert!(!stable && (lo + 3.0).abs() < 1e-14 && (hi - 7.0).abs() < 1e-14, "{lo} {hi}");
     }
 
     #[test]

@@ -33,6 +33,9 @@ pub struct Workspace {
     pub length_idx: Vec<usize>,
     /// Scaled residual of the last evaluation.
     pub residual_norm: f64,
+    /// The scale of the equilibrium rows' convergence test at the last
+    /// evaluation (largest generalised force, plus the floor).
+    pub(crate) residual_scale: f64,
     pub(crate) k_max: f64,
     /// Whether `lu` holds the factorised Jacobian of a recent iterate (used for chord steps).
     pub(crate) jacobian_factored: bool,
@@ -107,6 +110,7 @@ impl Workspace {
             loads: Vec::with_capacity(8),
             length_idx,
             residual_norm: f64::INFINITY,
+            residual_scale: 0.0,
             k_max,
             length_row_scale,
             jacobian_factored: false,
