@@ -1243,6 +1243,11 @@ impl Estimator {
             iterations += 1;
             let exact_at_start = exact;
             let cost_before = cost;
+            // At a point already verified optimal on the exact `G` (the criterion of
+            // convergence), a step that fails twice is below the forward solves'
+            // resolution: more damping (up to 30 forward solves) would only confirm it.
+            let verified =
+                exact_at_start && self.optimality(&mut w.lin, &run.g, &w.r, &run.p) <= self.settings.gradient_tolerance;
             let lin = &mut w.lin;
             run.g.tr_mul_to(&run.g, &mut lin.jtj);
             lin.grad.gemv_tr(1.0, &run.g, &DVectorView::from_slice(&w.r, w.r.len()), 0.0);
@@ -1252,7 +1257,7 @@ impl Estimator {
             let (mut trials, mut qp_failures, mut forward_failures) = (0, 0, 0);
             for _ in 0..30 {
                 // On a stale Jacobian two failed trials are enough: verify on a fresh one.
-                if self.remaining_s() <= 0.0 || (!exact_at_start && trials >= 2) {
+                if self.remaining_s() <= 0.0 || ((!exact_at_start || verified) && trials >= 2) {
                     break;
                 }
                 trials += 1;
