@@ -1246,8 +1246,17 @@ impl Estimator {
             // At a point already verified optimal on the exact `G` (the criterion of
             // convergence), a step that fails twice is below the forward solves'
             // resolution: more damping (up to 30 forward solves) would only confirm it.
-            let verified =
-                exact_at_start && self.optimality(&mut w.lin, &run.g, &w.r, &run.p) <= self.settings.gradient_tolerance;
+            // On a stale `G` whose Gauss-Newton step from here is already below the
+            // step tolerance (a step that would be taken and then claimed as the
+            // stop), the point is verified on the exact `G` without that step's
+            // forward solve.
+            let opt_start = self.optimality(&mut w.lin, &run.g, &w.r, &run.p);
+            let verified = exact_at_start && opt_start <= self.settings.gradient_tolerance;
+            let early = !exact_at_start && !self.constrained() && opt_start.is_finite() && {
+                let pn = run.p.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let step = w.lin.dp.iter().map(|v| v * v).sum::<f64>().sqrt();
+                step <= self.settings.step_tolerance * (1.0 + pn)
+            };
             let lin = &mut w.lin;
             run.g.tr_mul_to(&run.g, &mut lin.jtj);
             lin.grad.gemv_tr(1.0, &run.g, &DVectorView::from_slice(&w.r, w.r.len()), 0.0);
@@ -1257,7 +1266,7 @@ impl Estimator {
             let (mut trials, mut qp_failures, mut forward_failures) = (0, 0, 0);
             for _ in 0..30 {
                 // On a stale Jacobian two failed trials are enough: verify on a fresh one.
-                if self.remaining_s() <= 0.0 || ((!exact_at_start || verified) && trials >= 2) {
+                if early || self.remaining_s() <= 0.0 || ((!exact_at_start || verified) && trials >= 2) {
                     break;
                 }
                 trials += 1;
@@ -1322,7 +1331,10 @@ impl Estimator {
                 self.ws.z.copy_from_slice(&w.z_backup);
                 mu *= 10.0;
             }
-            if accepted {
+            if early {
+                // The state is the one at `p` (no trial moved it): verify below.
+                claimed = true;
+            } else if accepted {
                 exact = false;
             } else {
                 // Back to the state at `p` (the workspace and the load vectors).
