@@ -1,5 +1,5 @@
 //! Benchmarks on the bundled robot with the "converged" basis (all six strains,
-//! order 7, 32 intervals per link: 96 coordinates): one residual + Jacobian,
+//! order 7, 8 sixth-order intervals per link: 96 coordinates): one residual + Jacobian,
 //! a cold and a warm forward solve, a cold estimate and a tracker step, on the
 //! same cases as the `statics` and `estimation` benchmarks of the paper basis,
 //! with a 1 N tip load (the 3 N load of the paper-basis cases has no stable

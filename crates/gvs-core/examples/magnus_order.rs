@@ -1,14 +1,15 @@
-//! How many Magnus intervals does the converged basis need, and would a
-//! sixth-order step need fewer?
+//! How many Magnus intervals does a rich basis need with the fourth-order and
+//! with the sixth-order step?
 //!
 //! The strain field of a solved configuration of the bundled robot with the
-//! "converged" basis (all six strains, order 7, 32 intervals) is integrated
-//! along the backbone with the solver's fourth-order two-point Gauss-Legendre
-//! Magnus step and with the sixth-order three-point one (Blanes, Casas and
-//! Ros), over 1..128 intervals per soft link, against a 2048-interval
+//! "converged" basis (all six strains, order 7) is integrated along the
+//! backbone with a fourth-order two-point Gauss-Legendre Magnus step and with
+//! the sixth-order three-point one (Blanes, Casas and Ros; the library's
+//! `magnus_order = 6`), written out here independently of the library's
+//! kinematics, over 1..128 intervals per soft link, against a 2048-interval
 //! sixth-order reference. It prints the tip position error and the observed
 //! order of each. This measures the kinematic discretisation alone (the strain
-//! field is held fixed), which is what a higher-order step would change.
+//! field is held fixed): the reason the preset uses the sixth-order step.
 //!
 //! `cargo run --release -p gvs-core --example magnus_order [-- S7|S1|... FORCE_N]`
 
