@@ -152,19 +152,15 @@ fn cantilever_under_its_own_weight_matches_beam_theory() {
     }
 }
 
-#[test]
-fn helical_tendon_matches_the_pointwise_cosserat_solution() {
-    // One soft link, all six strains, a helical force-controlled tendon along
-    // the whole link (no external load): the strong form is pointwise,
-    // Sigma (xi - xi*) + u C t(xi) = 0, solved at every RK4 point by
-    // common::cosserat; the library's Galerkin solution converges to it with
-    // the order.
-    let model_text = |order: usize, intervals: usize| {
-        format!(
-            r#"
+/// One soft link (all six strains of `order`, `intervals` Magnus steps of
+/// `magnus_order`) with a helical force-controlled tendon along the whole link.
+fn helical_link(order: usize, intervals: usize, magnus_order: usize) -> Model {
+    Model::from_toml_str(&format!(
+        r#"
 [discretization]
 intervals = {intervals}
 length_points = 4
+magnus_order = {magnus_order}
 [[links]]
 name = "l"
 type = "soft"
@@ -180,22 +176,27 @@ start = 0.0
 end = 0.2
 helix_turns_per_m = 3.0
 "#
-        )
-    };
+    ))
+    .unwrap()
+}
+
+/// The pointwise Cosserat solution of [`helical_link`] under `tension` N, with
+/// `steps` RK4 steps.
+fn helical_reference(tension: f64, steps: usize) -> crate::common::cosserat::Shot {
+    let zero = Vector3::zeros();
+    Cosserat::new(&helical_link(0, 1, 4), steps).solve(&[tension], &zero, &zero, &zero)
+}
+
+#[test]
+fn helical_tendon_matches_the_pointwise_cosserat_solution() {
+    // One soft link, all six strains, a helical force-controlled tendon along
+    // the whole link (no external load): the strong form is pointwise,
+    // Sigma (xi - xi*) + u C t(xi) = 0, solved at every RK4 point by
+    // common::cosserat; the library's Galerkin solution converges to it with
+    // the order.
     let tension = 2.0;
-    let reference_model = Model::from_toml_str(&model_text(0, 1)).unwrap();
-    let shot = Cosserat::new(&reference_model, 2000).solve(
-        &[tension],
-        &Vector3::zeros(),
-        &Vector3::zeros(),
-        &Vector3::zeros(),
-    );
-    let fine = Cosserat::new(&reference_model, 1000).solve(
-        &[tension],
-        &Vector3::zeros(),
-        &Vector3::zeros(),
-        &Vector3::zeros(),
-    );
+    let shot = helical_reference(tension, 2000);
+    let fine = helical_reference(tension, 1000);
     let ref_err = (shot.tip - fine.tip).norm();
     println!("helix reference tip {:?} m (step-halving change {ref_err:.2e} m)", shot.tip.as_slice());
     assert!(ref_err < 1e-12);
@@ -206,7 +207,7 @@ helix_turns_per_m = 3.0
     // intervals: measured 9.5e-8, 5.9e-9, 3.7e-10 m for 10, 20, 40 intervals.
     let mut errs = Vec::new();
     for intervals in [10usize, 20, 40] {
-        let model = Model::from_toml_str(&model_text(6, intervals)).unwrap();
+        let model = helical_link(6, intervals, 4);
         let ws = solve(&model, &[tension], &[], Vector3::zeros());
         let g = tip_frame(&model, ws.q());
         let (ep, er) = ((g.p - shot.tip).norm(), (g.r - shot.tip_r).abs().max());
@@ -222,40 +223,11 @@ fn sixth_order_step_converges_to_the_pointwise_cosserat_solution_at_sixth_order(
     // The helical-tendon link of the test above with the sixth-order Magnus
     // step (three Gauss points per interval, the masses and the step's
     // tangent with it), against the same pointwise Cosserat solution.
-    let text = |intervals: usize| {
-        format!(
-            r#"
-[discretization]
-intervals = {intervals}
-length_points = 4
-magnus_order = 6
-[[links]]
-name = "l"
-type = "soft"
-length = 0.2
-strain = {{ torsion = 8, bend_y = 8, bend_z = 8, elongation = 8, shear_y = 8, shear_z = 8 }}
-stiffness = {{ GJ = 0.0128, EIy = 0.0192, EIz = 0.0192, EA = 49.0, GAy = 14.7, GAz = 14.7 }}
-[[actuators]]
-name = "helix"
-control = "force"
-radius = 0.01
-angle_deg = 30.0
-start = 0.0
-end = 0.2
-helix_turns_per_m = 3.0
-"#
-        )
-    };
     let tension = 2.0;
-    let shot = Cosserat::new(&Model::from_toml_str(&text(1)).unwrap(), 2000).solve(
-        &[tension],
-        &Vector3::zeros(),
-        &Vector3::zeros(),
-        &Vector3::zeros(),
-    );
+    let shot = helical_reference(tension, 2000);
     let mut errs = Vec::new();
     for intervals in [4usize, 8, 16] {
-        let model = Model::from_toml_str(&text(intervals)).unwrap();
+        let model = helical_link(8, intervals, 6);
         let ws = solve(&model, &[tension], &[], Vector3::zeros());
         let g = tip_frame(&model, ws.q());
         let (ep, er) = ((g.p - shot.tip).norm(), (g.r - shot.tip_r).abs().max());
