@@ -5,7 +5,7 @@
 //! arm. Prints how often they agree (tip within 1e-7 m), how often the solver
 //! refuses because the ramp ends on an unstable equilibrium, and the worst
 //! disagreement. Usage:
-//! `cargo run --release -p gvs-core --example stable_branch -- [cases] [order] [intervals] [all|torsion-only] [ramp steps]`
+//! `cargo run --release -p gvs-core --example stable_branch -- [cases] [order] [intervals] [all|torsion-only] [ramp steps] [magnus order]`
 
 use gvs_core::kinematics::{forward, frame_at, ChainBuffer, PointLoad};
 use gvs_core::robot_file::DiscretizationSpec;
@@ -25,6 +25,7 @@ fn main() {
     let intervals: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(32);
     let torsion_only = args.get(4).is_some_and(|a| a == "torsion-only");
     let ramp_steps: usize = args.get(5).and_then(|a| a.parse().ok()).unwrap_or(20);
+    let magnus_order: usize = args.get(6).and_then(|a| a.parse().ok()).unwrap_or(4);
     let orders: Vec<(&str, usize)> = if torsion_only {
         vec![("torsion", order), ("bend_y", 3), ("bend_z", 3), ("elongation", 0)]
     } else {
@@ -36,11 +37,14 @@ fn main() {
     for link in spec.links.iter_mut().filter(|l| l.kind == "soft") {
         link.strain = Some(orders.iter().map(|&(c, o)| (c.to_string(), o)).collect());
     }
-    spec.discretization =
-        Some(DiscretizationSpec { intervals: Some(intervals), length_points: Some(3), magnus_order: None });
+    spec.discretization = Some(DiscretizationSpec {
+        intervals: Some(intervals),
+        length_points: Some(3),
+        magnus_order: Some(magnus_order),
+    });
     let model = Model::from_spec(&spec).expect("robot");
     println!(
-        "basis: {strain}; {intervals} intervals per module; {} DOF; {cases} cases; reference ramp of {ramp_steps} steps",
+        "basis: {strain}; {intervals} intervals (Magnus order {magnus_order}) per module; {} DOF; {cases} cases; reference ramp of {ramp_steps} steps",
         model.n_dof
     );
     let plain = SolveOptions {
