@@ -167,15 +167,8 @@ pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bo
         }
     }
     // X = W T into `u`, then M = V^T W, N = T^T M T.
-    for j in 0..k {
-        for i in 0..n {
-            let mut acc = 0.0;
-            for l in 0..=j {
-                acc += buf.wmat[l * n + i] * buf.t[j * k + l];
-            }
-            buf.umat[j * n + i] = acc;
-        }
-    }
+    buf.umat.fill(0.0);
+    add_product(&mut buf.umat, 1.0, &buf.wmat, &buf.t, n, k);
     for a in 0..k {
         for b in 0..k {
             // (V^T X)[a][b] = (V^T W T)[a][b]; N = T^T (V^T X).
@@ -192,15 +185,7 @@ pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bo
             buf.nmat[b * k + a] = acc;
         }
     }
-    for j in 0..k {
-        for i in 0..n {
-            let mut acc = 0.0;
-            for l in 0..k {
-                acc += buf.vmat[l * n + i] * buf.nmat[j * k + l];
-            }
-            buf.umat[j * n + i] -= 0.5 * acc;
-        }
-    }
+    add_product(&mut buf.umat, -0.5, &buf.vmat, &buf.nmat, n, k);
     let p = n.saturating_sub(nl);
     if p == 0 {
         return (true, f64::INFINITY, 0.0);
@@ -227,6 +212,21 @@ pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bo
     let hi = lo.abs().max(top.abs());
     let stable = lo.is_finite() && lo > STABILITY_TOLERANCE * hi;
     (stable, lo, hi)
+}
+
+/// `out += scale A B` for column-major `A` (`n x k`), `B` (`k x k`) and `out` (`n x k`).
+fn add_product(out: &mut [f64], scale: f64, a: &[f64], b: &[f64], n: usize, k: usize) {
+    for j in 0..k {
+        let col = &mut out[j * n..(j + 1) * n];
+        for l in 0..k {
+            let c = scale * b[j * k + l];
+            if c != 0.0 {
+                for (o, x) in col.iter_mut().zip(&a[l * n..(l + 1) * n]) {
+                    *o += c * x;
+                }
+            }
+        }
+    }
 }
 
 /// The smallest and largest eigenvalues of the symmetric tridiagonal matrix with
