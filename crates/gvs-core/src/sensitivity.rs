@@ -642,8 +642,12 @@ impl<'a> SensitivityAnalysis<'a> {
             let Self { model, solution, loads, actuation, opts, exact_lu, .. } = self;
             let (model, solution, loads, actuation, opts) = (*model, *solution, &loads[..], &actuation[..], *opts);
             let base = exact_lu.as_ref();
+            // One task per sample: their costs differ by orders of magnitude (a
+            // probe that needs a load continuation takes 100x one that does not),
+            // so equal halves would leave one core idle.
             let results: Vec<Result<(f64, usize)>> = extras
                 .par_iter()
+                .with_max_len(1)
                 .map_init(
                     || (Workspace::new(model), Vec::with_capacity(loads.len() + 1), vec![0.0; model.sensors.len()]),
                     |(ws, trial, lengths), extra| {
