@@ -1250,7 +1250,13 @@ impl Estimator {
             // step tolerance (a step that would be taken and then claimed as the
             // stop), the point is verified on the exact `G` without that step's
             // forward solve.
-            let opt_start = self.optimality(&mut w.lin, &run.g, &w.r, &run.p);
+            // (With bounds on a stale `G` neither test applies, and the measure would
+            // cost a conic program: it is not computed.)
+            let opt_start = if exact_at_start || !self.constrained() {
+                self.optimality(&mut w.lin, &run.g, &w.r, &run.p)
+            } else {
+                f64::INFINITY
+            };
             let verified = exact_at_start && opt_start <= self.settings.gradient_tolerance;
             let early = !exact_at_start && !self.constrained() && opt_start.is_finite() && {
                 let pn = run.p.iter().map(|v| v * v).sum::<f64>().sqrt();
