@@ -772,29 +772,35 @@ impl<const G: usize> SoftStep<G> {
     }
 
     /// `out[offset.., offset..] += scale S^T G S` (the link's own block of a
-    /// column-major matrix with `nr` rows), by blocks of component pairs.
-    fn expand(&self, out: &mut [f64], nr: usize, offset: usize, scale: f64) {
+    /// column-major matrix with `nr` rows), by blocks of component pairs; with
+    /// `lower`, only the entries on and below the diagonal.
+    fn expand(&self, out: &mut [f64], nr: usize, offset: usize, scale: f64, lower: bool) {
         let groups = self.na / G;
         for pj in 0..groups {
             let (j0, j1) = self.range[pj];
-            for pi in 0..groups {
+            // Columns are ordered by component: the blocks of later components
+            // (pi > pj) lie below the diagonal, those of earlier ones above it.
+            let first = if lower { pj } else { 0 };
+            for pi in first..groups {
                 let (i0, i1) = self.range[pi];
                 let gc: [[f64; G]; G] =
                     std::array::from_fn(|a| std::array::from_fn(|b| self.g[G * pi + a][G * pj + b] * scale));
                 for j in j0..j1 {
+                    // Rows from the diagonal on, in a diagonal block of the lower half.
+                    let r0 = if lower && pi == pj { j } else { i0 };
                     // coef_a = sum_b G_ab Phi_b,j; column j gets sum_a coef_a Phi_a.
                     let coef: [f64; G] = std::array::from_fn(|a| (0..G).map(|b| gc[a][b] * self.phi[b][j]).sum());
                     let c0 = (offset + j) * nr + offset;
-                    let col = &mut out[c0 + i0..c0 + i1];
+                    let col = &mut out[c0 + r0..c0 + i1];
                     if G == 2 {
-                        let (p1, p2) = (&self.phi[0][i0..i1], &self.phi[1][i0..i1]);
+                        let (p1, p2) = (&self.phi[0][r0..i1], &self.phi[1][r0..i1]);
                         for ((o, x1), x2) in col.iter_mut().zip(p1).zip(p2) {
                             *o += coef[0] * x1 + coef[1] * x2;
                         }
                     } else {
                         // (A slice, not the array: `phi[2]` must not be indexed when G = 2.)
                         let phi: &[[f64; MAX_LINK_DOF]] = &self.phi;
-                        let (p1, p2, p3) = (&phi[0][i0..i1], &phi[1][i0..i1], &phi[2][i0..i1]);
+                        let (p1, p2, p3) = (&phi[0][r0..i1], &phi[1][r0..i1], &phi[2][r0..i1]);
                         let c = [coef[0], coef[1], coef[G - 1]];
                         for (((o, x1), x2), x3) in col.iter_mut().zip(p1).zip(p2).zip(p3) {
                             *o += c[0] * x1 + c[1] * x2 + c[2] * x3;
@@ -876,12 +882,35 @@ pub fn external_forces_tangent_recorded(
     out: &mut DMatrix<f64>,
 ) {
     match model.magnus_order() {
-        MagnusOrder::Fourth => tangent_recorded::<2>(model, buf, gravity, loads, sb, scale, out),
-        MagnusOrder::Sixth => tangent_recorded::<3>(model, buf, gravity, loads, sb, scale, out),
+        MagnusOrder::Fourth => tangent_recorded::<2>(model, buf, gravity, loads, sb, scale, false, out),
+        MagnusOrder::Sixth => tangent_recorded::<3>(model, buf, gravity, loads, sb, scale, false, out),
     }
 }
 
-/// [`external_forces_tangent_recorded`] for Magnus steps with `G` Gauss points.
+/// [`external_forces_tangent_recorded`] for loads without moments (gravity and
+/// dead forces), whose `dQ_e/dq` is symmetric (the Hessian of the loads'
+/// potential): only the entries on and below the diagonal of the n x n block
+/// are added, in about two thirds of the work; the caller mirrors the block
+/// once everything symmetric is in it.
+pub(crate) fn external_forces_tangent_lower(
+    model: &Model,
+    buf: &ChainBuffer<f64>,
+    gravity: &Vector3<f64>,
+    loads: &[PointLoad],
+    sb: &mut ExternalTangentBuffer,
+    scale: f64,
+    out: &mut DMatrix<f64>,
+) {
+    debug_assert!(loads.iter().all(|l| l.moment == Vector3::zeros()), "moments make dQe/dq unsymmetric");
+    match model.magnus_order() {
+        MagnusOrder::Fourth => tangent_recorded::<2>(model, buf, gravity, loads, sb, scale, true, out),
+        MagnusOrder::Sixth => tangent_recorded::<3>(model, buf, gravity, loads, sb, scale, true, out),
+    }
+}
+
+/// [`external_forces_tangent_recorded`] for Magnus steps with `G` Gauss points;
+/// with `lower`, the entries on and below the diagonal only.
+#[allow(clippy::too_many_arguments)]
 fn tangent_recorded<const G: usize>(
     model: &Model,
     buf: &ChainBuffer<f64>,
@@ -889,6 +918,7 @@ fn tangent_recorded<const G: usize>(
     loads: &[PointLoad],
     sb: &mut ExternalTangentBuffer,
     scale: f64,
+    lower: bool,
     out: &mut DMatrix<f64>,
 ) {
     let n = model.n_dof;
@@ -913,7 +943,7 @@ fn tangent_recorded<const G: usize>(
         if let Some(s) = soft {
             let v = seg_wrench[si];
             step.fill(&s.basis, &model.segment_basis[si], &buf.xi[si], &buf.omega[si], seg.h, &v);
-            step.expand(out.as_mut_slice(), nr, offset, scale);
+            step.expand(out.as_mut_slice(), nr, offset, scale, lower);
             let lt = lambda_matrix(&v).transpose();
             let mut la = [Vector6::zeros(); MAX_ATOMS];
             for k in 0..step.na {
@@ -957,7 +987,7 @@ fn tangent_recorded<const G: usize>(
                         step.g[k][j] += xa.dot(&ha[j]);
                     }
                 }
-                step.expand(out.as_mut_slice(), nr, offset, scale);
+                step.expand(out.as_mut_slice(), nr, offset, scale, lower);
                 for a in 0..nl {
                     u[offset + a] += step.combine(&ha, a);
                     l[a] += join(&step.combine(&pa, a), &Vector3::zeros());
@@ -989,10 +1019,12 @@ fn tangent_recorded<const G: usize>(
             let (l4, rest) = rest.split_at(nl);
             let l5 = &rest[..nl];
             for c in 0..ncols {
+                // The rows from the diagonal on, for the lower half.
+                let r0 = if lower { c.saturating_sub(offset).min(nl) } else { 0 };
                 let jc = jac[c] * scale;
-                let col = &mut od[c * nr + offset..c * nr + offset + nl];
+                let col = &mut od[c * nr + offset + r0..c * nr + offset + nl];
                 let (c0, c1, c2, c3, c4, c5) = (jc[0], jc[1], jc[2], jc[3], jc[4], jc[5]);
-                let rows = l0.iter().zip(l1).zip(l2).zip(l3).zip(l4).zip(l5);
+                let rows = l0[r0..].iter().zip(&l1[r0..]).zip(&l2[r0..]).zip(&l3[r0..]).zip(&l4[r0..]).zip(&l5[r0..]);
                 for (o, (((((a0, a1), a2), a3), a4), a5)) in col.iter_mut().zip(rows) {
                     *o += a0 * c0 + a1 * c1 + a2 * c2 + a3 * c3 + a4 * c4 + a5 * c5;
                 }
@@ -1012,10 +1044,12 @@ fn tangent_recorded<const G: usize>(
                 (j0[r], j1[r], j2[r]) = (x[0], x[1], x[2]);
             }
             for c in 0..ncols_next {
+                let r0 = if lower { c.min(ncols) } else { 0 };
                 let uc = u[c] * scale;
-                let col = &mut od[c * nr..c * nr + ncols];
+                let col = &mut od[c * nr + r0..c * nr + ncols];
                 let (u0, u1, u2) = (uc[0], uc[1], uc[2]);
-                for (o, ((a0, a1), a2)) in col.iter_mut().zip(j0.iter().zip(j1.iter()).zip(j2.iter())) {
+                let rows = j0[r0..].iter().zip(&j1[r0..]).zip(&j2[r0..]);
+                for (o, ((a0, a1), a2)) in col.iter_mut().zip(rows) {
                     *o += a0 * u0 + a1 * u1 + a2 * u2;
                 }
                 u[c] = Vector3::zeros();

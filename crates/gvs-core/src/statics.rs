@@ -5,8 +5,8 @@
 //! [`tangent_stiffness_dual`] is kept as a reference.
 
 use crate::kinematics::{
-    external_forces, external_forces_record, external_forces_tangent_recorded, forward, ChainBuffer,
-    ExternalTangentBuffer, PointLoad,
+    external_forces, external_forces_record, external_forces_tangent_lower, external_forces_tangent_recorded, forward,
+    ChainBuffer, ExternalTangentBuffer, PointLoad,
 };
 use crate::lengths::{
     add_gradient, add_gradient_from_tangents, add_hessians_from_tangents, load_per_tension, path_tangents, slot_strains,
@@ -210,7 +210,22 @@ pub fn tangent_stiffness(
 ) {
     if stiffness_and_actuators(model, buf, q, u, gravity, loads, out) {
         let StaticsBuffer { chain, external_tangent, .. } = buf;
-        external_forces_tangent_recorded(model, chain, gravity, loads, external_tangent, -1.0, out);
+        if loads.iter().all(|l| l.moment == Vector3::zeros()) {
+            // Gravity and dead forces: the whole tangent is symmetric (K, the
+            // actuators' sum_k u_k d^2 y_k/dq^2 and the loads' potential
+            // Hessian). Its lower half is made, then mirrored.
+            external_forces_tangent_lower(model, chain, gravity, loads, external_tangent, -1.0, out);
+            let n = model.n_dof;
+            let nr = out.nrows();
+            let od = out.as_mut_slice();
+            for j in 0..n {
+                for i in j + 1..n {
+                    od[i * nr + j] = od[j * nr + i];
+                }
+            }
+        } else {
+            external_forces_tangent_recorded(model, chain, gravity, loads, external_tangent, -1.0, out);
+        }
     }
 }
 

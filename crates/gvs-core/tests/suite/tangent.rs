@@ -216,3 +216,48 @@ fn model_intervals(l: &gvs_core::model::Link) -> Option<usize> {
         gvs_core::model::LinkKind::Rigid(_) => None,
     }
 }
+
+/// Largest `|A - A^T|` entry over the largest `|A|` entry.
+fn asymmetry(a: &DMatrix<f64>) -> f64 {
+    (a - a.transpose()).abs().max() / a.abs().max()
+}
+
+#[test]
+fn dead_forces_give_a_symmetric_tangent_made_from_its_lower_half() {
+    // With gravity and forces only, the tangent is the Hessian of the total
+    // potential and the analytic one is made from its lower half (mirrored):
+    // the dual reference, made whole, must be symmetric too, and both must
+    // agree. Moments make it unsymmetric, and the whole tangent is made.
+    let forces_only = |loads: &[PointLoad]| -> Vec<PointLoad> {
+        loads.iter().map(|l| PointLoad { point: l.point, force: l.force, moment: Vector3::zeros() }).collect()
+    };
+    let general = general_model();
+    let general_loads = [
+        PointLoad::at(&general, 0.3, Vector3::new(0.3, -0.5, 0.2), Vector3::new(0.01, 0.02, -0.03)).unwrap(),
+        PointLoad::at(&general, 0.215, Vector3::new(-0.4, 0.1, 0.6), Vector3::new(-0.02, 0.01, 0.015)).unwrap(),
+        PointLoad::at(&general, general.length, Vector3::new(0.0, 0.7, -0.2), Vector3::new(0.0, -0.01, 0.02)).unwrap(),
+    ];
+    let sixth = sixth_order(common::GENERAL_TOML);
+    for (model, name) in [(&general, "general model"), (&sixth, "sixth order, general model")] {
+        let n = model.n_dof;
+        let u = [-0.7, 1.5];
+        let loads = forces_only(&general_loads);
+        for s in [1.0, 6.0] {
+            let q = test_q(n, s);
+            let label = format!("{name}, forces only, scale {s}");
+            let (fast, dual, _, _) = both(model, &q, &u, &model.gravity, &loads);
+            let (a_fast, a_dual) = (asymmetry(&fast), asymmetry(&dual));
+            println!("{label}: asymmetry analytic {a_fast:.1e}, dual {a_dual:.2e}");
+            assert_eq!(a_fast, 0.0, "{label}: the mirrored tangent is not exactly symmetric");
+            assert!(a_dual < 1e-12, "{label}: the dual tangent is not symmetric ({a_dual:.3e})");
+            check(model, &q, &u, &model.gravity, &loads, &label);
+            check_fd(model, &q, &model.gravity, &loads, &label);
+        }
+        // With the moments back, the tangent is unsymmetric well beyond rounding.
+        let q = test_q(n, 1.0);
+        let (fast, _, _, _) = both(model, &q, &u, &model.gravity, &general_loads);
+        let a = asymmetry(&fast);
+        println!("{name}, with moments: asymmetry {a:.2e}");
+        assert!(a > 1e-6, "{name}: moments should make the tangent unsymmetric, asymmetry {a:.3e}");
+    }
+}
