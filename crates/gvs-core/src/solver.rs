@@ -24,10 +24,10 @@
 //!   steps that turn no section by more than that bound and end stable.
 
 use crate::error::{ConvergenceFailure, Error, Result};
-use crate::kinematics::PointLoad;
+use crate::kinematics::{external_forces, PointLoad};
 use crate::lengths::length_change_with;
 use crate::lie::Se3;
-use crate::model::Model;
+use crate::model::{Control, Model};
 use crate::stability::projected_stiffness;
 use crate::statics::{equilibrium_residual, tangent_stiffness};
 use crate::workspace::Workspace;
@@ -215,6 +215,7 @@ pub fn solve_statics(
     ws.z_start.copy_from_slice(&ws.z);
     ws.max_step_turn = 0.0;
     ws.last_step = 0.0;
+    ws.direct_turn = f64::NAN;
     let mut direct_failure = match newton(model, ws, input, 1.0, opts, &mut iterations, t0, true) {
         Attempt::Converged if !opts.check_stability => match check_finite(ws) {
             Ok(()) => return Ok(finish(model, ws, input, iterations, 0, t0, UNCHECKED)),
@@ -270,7 +271,14 @@ fn continuation(
         ws.offset.copy_from_slice(&ws.residual);
     }
     let mut lambda = 0.0f64;
-    let mut dl = 1.0f64;
+    // The first predictor to the end is the direct attempt's first Newton step
+    // (the same tangent, the same load change): when that step turned too far,
+    // the first predictor is cut in proportion to its turn at once.
+    let mut dl = if ws.direct_turn.is_finite() && ws.direct_turn > opts.max_section_turn {
+        (0.7 * opts.max_section_turn / ws.direct_turn).min(0.5)
+    } else {
+        1.0f64
+    };
     let mut steps = 0;
     let mut have_tangent = false;
     let mut last_stab = (true, f64::NAN, f64::NAN, false);
@@ -376,23 +384,50 @@ fn loose(opts: &SolveOptions) -> SolveOptions {
     SolveOptions { tolerance: opts.tolerance * 1e3, length_tolerance: opts.length_tolerance * 1e3, ..*opts }
 }
 
-/// `ws.tangent = dz/dlambda = -J^-1 dr/dlambda` at the current state (the
-/// residual is affine in lambda for fixed z, so `dr/dlambda = r(z, 1) - r(z, 0)`).
-/// Leaves the residual and the rotations of `ws` at `(z, lambda)`.
+/// `ws.tangent = dz/dlambda = -J^-1 dr/dlambda` at the current state. The
+/// residual is affine in lambda at fixed z: `dr/dlambda` is, on the equilibrium
+/// rows, the change of the commanded tensions through `B` less the generalised
+/// forces of the load change (`Q_e` is linear in gravity and the loads: one
+/// pass over the chain already made, with the new loads and the start's
+/// negated), and on the length rows the change of the length targets negated;
+/// in offset mode it is the offset. Leaves the residual and the rotations of
+/// `ws` at `(z, lambda)`.
 fn continuation_tangent(model: &Model, ws: &mut Workspace, input: &StaticsInput<'_>, lambda: f64) {
-    let m = ws.z.len();
-    let opts = SolveOptions::default();
-    prepare(ws, input, 1.0);
-    evaluate(model, ws, &opts);
-    ws.tangent.copy_from_slice(&ws.residual);
-    prepare(ws, input, 0.0);
-    evaluate(model, ws, &opts);
-    for i in 0..m {
-        ws.tangent[i] = ws.residual[i] - ws.tangent[i];
-    }
+    let n = model.n_dof;
     prepare(ws, input, lambda);
-    evaluate(model, ws, &opts);
+    evaluate(model, ws, &SolveOptions::default());
     store_rotations(ws);
+    if ws.offset_mode {
+        ws.tangent.copy_from_slice(&ws.offset);
+    } else {
+        let dg = input.gravity - ws.prev_gravity;
+        ws.load_change.clear();
+        ws.load_change.extend_from_slice(input.loads);
+        ws.load_change.extend(ws.prev_loads.iter().map(|l| PointLoad {
+            point: l.point,
+            force: -l.force,
+            moment: -l.moment,
+        }));
+        let q = &ws.z[..n];
+        external_forces(model, &ws.statics.chain, q, &dg, &ws.load_change, &mut ws.load_change_forces);
+        for i in 0..n {
+            ws.tangent[i] = -ws.load_change_forces[i];
+        }
+        for (k, a) in model.actuators.iter().enumerate() {
+            let da = input.actuation[k] - ws.prev_actuation[k];
+            if a.control == Control::Force && da != 0.0 {
+                let col = ws.statics.act_gradient(model, k);
+                for i in 0..n {
+                    ws.tangent[i] += da * col[i];
+                }
+            }
+        }
+        for (l, &k) in ws.length_idx.iter().enumerate() {
+            ws.tangent[n + l] = -(input.actuation[k] - ws.prev_actuation[k]);
+        }
+    }
+    // tangent = -J^-1 dr/dlambda
+    ws.tangent.iter_mut().for_each(|v| *v = -*v);
     if !ws.jacobian_factored {
         assemble_jacobian(model, ws);
         ws.jacobian_factored = ws.lu.factor(&ws.jac);
@@ -747,6 +782,8 @@ fn newton(
             }
         }
     }
+    // Whether the next Newton step is the attempt's first, from its start.
+    let mut first_newton = ws.z == ws.z_start;
     for _ in 0..opts.max_iterations {
         if converged {
             return Attempt::Converged;
@@ -762,6 +799,7 @@ fn newton(
         // Newton step, then LM if the Newton step is unusable or does not descend.
         let mut accepted = false;
         ws.jacobian_factored = ws.lu.factor(&ws.jac);
+        let first_newton = std::mem::replace(&mut first_newton, false);
         if ws.jacobian_factored {
             for i in 0..m {
                 ws.dz[i] = -ws.residual[i];
@@ -786,6 +824,9 @@ fn newton(
                 alpha *= 0.5;
             }
             if accepted && !step_turn_ok(ws, opts) {
+                if initial && first_newton && alpha == 1.0 {
+                    ws.direct_turn = ws.last_turn;
+                }
                 return Attempt::Failed(TURN_EXCEEDED);
             }
         }
@@ -951,4 +992,69 @@ pub fn evaluate_system(model: &Model, ws: &mut Workspace, input: &StaticsInput<'
         assemble_jacobian(model, ws);
     }
     Ok(ws.residual_norm)
+}
+
+#[cfg(all(test, feature = "robot-file"))]
+mod tests {
+    use super::*;
+    use crate::robots::TENDON_3_TOML;
+
+    /// The continuation tangent from the analytic `dr/dlambda` against the
+    /// difference of two full residual evaluations, `r(z, 1) - r(z, 0)`, for
+    /// a change of tendon tensions (force-controlled), of gravity and of the
+    /// loads (with moments), at a bent state; and in offset mode.
+    #[test]
+    fn continuation_tangent_matches_the_residual_difference() {
+        let model = Model::from_toml_str(TENDON_3_TOML).unwrap();
+        let n = model.n_dof;
+        let mut ws = Workspace::new(&model);
+        let na = model.actuators.len();
+        let prev_act: Vec<f64> = (0..na).map(|k| 0.5 + 0.3 * k as f64).collect();
+        let act: Vec<f64> = (0..na).map(|k| 1.2 - 0.2 * k as f64).collect();
+        let prev_loads =
+            [PointLoad::at(&model, 0.6 * model.length, Vector3::new(0.1, -0.2, 0.3), Vector3::new(0.0, 0.01, 0.0))
+                .unwrap()];
+        let loads = [
+            PointLoad::at(&model, model.length, Vector3::new(-0.3, 0.4, 0.2), Vector3::new(0.02, 0.0, -0.01)).unwrap(),
+            PointLoad::at(&model, 0.3 * model.length, Vector3::new(0.2, 0.1, -0.1), Vector3::zeros()).unwrap(),
+        ];
+        let prev = StaticsInput { actuation: &prev_act, loads: &prev_loads, gravity: Vector3::new(0.0, 0.0, -9.81) };
+        let input = StaticsInput { actuation: &act, loads: &loads, gravity: Vector3::new(-9.81, 0.0, 0.0) };
+        solve_statics(&model, &mut ws, &prev, false, &SolveOptions::default()).unwrap();
+        // Move the state off the solution, so that the residual at lambda is not zero.
+        for (i, v) in ws.z.iter_mut().enumerate().take(n) {
+            *v += 1e-3 * ((i as f64) * 0.7).sin();
+        }
+        for offset_mode in [false, true] {
+            ws.offset_mode = offset_mode;
+            if offset_mode {
+                prepare(&mut ws, &input, 1.0);
+                evaluate(&model, &mut ws, &SolveOptions::default());
+                ws.offset.copy_from_slice(&ws.residual);
+            }
+            let opts = SolveOptions::default();
+            prepare(&mut ws, &input, 1.0);
+            evaluate(&model, &mut ws, &opts);
+            let r1 = ws.residual.clone();
+            prepare(&mut ws, &input, 0.0);
+            evaluate(&model, &mut ws, &opts);
+            let r0 = ws.residual.clone();
+            ws.jacobian_factored = false;
+            continuation_tangent(&model, &mut ws, &input, 0.3);
+            // J t = -(r1 - r0), with the Jacobian the tangent was solved with.
+            let m = ws.z.len();
+            let mut worst = 0.0f64;
+            let scale = r1.iter().zip(&r0).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+            for i in 0..m {
+                let jt: f64 = (0..m).map(|j| ws.jac[(i, j)] * ws.tangent[j]).sum();
+                worst = worst.max((jt + r1[i] - r0[i]).abs());
+            }
+            println!("offset mode {offset_mode}: |J t + dr/dlambda| {worst:.2e} of {scale:.2e}");
+            assert!(scale > 1e-3, "the inputs must change the residual");
+            assert!(
+                worst <= 1e-11 * scale,
+                "offset mode {offset_mode}: tangent off by {worst:.3e} (scale {scale:.3e})"
+            );
+        }
+    }
 }

@@ -63,6 +63,14 @@ pub struct Workspace {
     pub(crate) anchor_rot: Vec<Matrix3<f64>>,
     /// Continuation tangent `dz/dlambda`.
     pub(crate) tangent: Vec<f64>,
+    /// Scratch of the continuation tangent: the load change (new loads and the
+    /// start's loads negated) and its generalised forces.
+    pub(crate) load_change: Vec<PointLoad>,
+    pub(crate) load_change_forces: Vec<f64>,
+    /// Turn (rad) of the direct attempt's first step when that step was a full
+    /// Newton step on the tangent at the start and turned too far (else NaN):
+    /// the continuation's first predictor to the end would repeat it.
+    pub(crate) direct_turn: f64,
     /// Scaled norm of the last accepted step.
     pub(crate) last_step: f64,
     /// Largest rotation of any section by one accepted step of the last solve, rad.
@@ -127,6 +135,9 @@ impl Workspace {
             prev_rot: vec![Matrix3::identity(); model.segments.len() + 1],
             anchor_rot: vec![Matrix3::identity(); model.segments.len() + 1],
             tangent: vec![0.0; m],
+            load_change: Vec::with_capacity(16),
+            load_change_forces: vec![0.0; n],
+            direct_turn: f64::NAN,
             last_step: 0.0,
             max_step_turn: 0.0,
             last_turn: 0.0,
