@@ -240,6 +240,10 @@ pub fn solve_statics(
 }
 
 const TURN_EXCEEDED: &str = "a step turned a section by more than max_section_turn";
+const STALLED: &str = "Newton stalled (damped steps that did not halve the residual, several in a row)";
+/// Damped iterations in a row without halving the residual after which an
+/// attempt that a continuation can replace is given up.
+const STALL_ITERATIONS: usize = 4;
 
 /// Load and actuation continuation from `ws.z_start` (whose inputs are
 /// `ws.prev_*`, or, in offset mode, the Newton homotopy from it).
@@ -784,7 +788,18 @@ fn newton(
     }
     // Whether the next Newton step is the attempt's first, from its start.
     let mut first_newton = ws.z == ws.z_start;
+    // Iterations in a row that were damped (a line-search step below one, or
+    // Levenberg-Marquardt) without halving the residual: Newton crawling along
+    // a valley of the merit (near a fold of the load path, on a soft basis)
+    // rather than converging. When a continuation can take over, the attempt
+    // is given up after STALL_ITERATIONS of them instead of running to the
+    // iteration limit.
+    let mut poor_run = 0usize;
     for _ in 0..opts.max_iterations {
+        if opts.continuation && poor_run >= STALL_ITERATIONS {
+            return Attempt::Failed(STALLED);
+        }
+        let merit_before = merit;
         if converged {
             return Attempt::Converged;
         }
@@ -818,6 +833,7 @@ fn newton(
                     accepted = true;
                     // A damped last step says nothing about the contraction: no carry-over.
                     ws.last_step = if alpha == 1.0 { scaled_norm(ws, n, &ws.dz) } else { 0.0 };
+                    poor_run = if alpha < 1.0 && mt > 0.25 * merit_before { poor_run + 1 } else { 0 };
                     break;
                 }
                 std::mem::swap(&mut ws.z, &mut ws.z_trial);
@@ -877,6 +893,7 @@ fn newton(
                     std::mem::swap(&mut ws.z, &mut ws.z_trial);
                     let (mt, ct) = evaluate(model, ws, opts);
                     if mt.is_finite() && mt < merit {
+                        poor_run = if mt > 0.25 * merit { poor_run + 1 } else { 0 };
                         merit = mt;
                         converged = ct;
                         lm_mu = (lm_mu * 0.3).max(1e-12);

@@ -219,3 +219,58 @@ fn invalid_turn_bound_is_a_typed_error() {
     let err = solve_statics(&model, &mut Workspace::new(&model), &input, false, &opts).unwrap_err();
     assert!(matches!(err, Error::InvalidArgument { ref argument, .. } if argument == "max_section_turn"), "{err}");
 }
+
+#[test]
+fn a_stalling_newton_attempt_hands_over_to_the_continuation() {
+    // On the converged basis (all six strains, order 7, 8 sixth-order
+    // intervals) a configuration close to a soft mode (smallest projected
+    // eigenvalue 1e-4 of 5.2): a 0.5 N tip force from there sends the direct
+    // Newton attempt, and corrector steps of half the load, crawling with
+    // damped steps at a residual of 7e-4 until the iteration limit (258
+    // iterations, 0.5 s, before the stall rule). Given up after a few such
+    // steps, the continuation reaches the same stable state in a tenth of them.
+    use gvs_core::robot_file::{with_basis, BasisChoice};
+    let model = Model::from_toml_str(&with_basis(PAPER, &BasisChoice::bundled_converged()).unwrap()).unwrap();
+    let act = [
+        -0.00945215325071419,
+        -0.0009208531449445279,
+        -0.0018361059042552308,
+        -0.03193388945788589,
+        0.0012530809568011003,
+        -0.02834897769088912,
+    ];
+    let force = Vector3::new(0.0847948191674259, 0.04459746465665959, -0.49073506578250714);
+    let opts = SolveOptions::default();
+    let mut ws = Workspace::new(&model);
+    let base = StaticsInput { actuation: &act, loads: &[], gravity: model.gravity };
+    let base_report = solve_statics(&model, &mut ws, &base, false, &opts).unwrap();
+    let z_base = ws.z.clone();
+    let u_base = ws.u().to_vec();
+    let loads = [PointLoad::at(&model, model.length, force, Vector3::zeros()).unwrap()];
+    let input = StaticsInput { actuation: &act, loads: &loads, gravity: model.gravity };
+    let report = solve_statics(&model, &mut ws, &input, true, &opts).unwrap();
+    println!(
+        "base: smallest projected eigenvalue {:.3e} of {:.3e}; probe: {} iterations, {} continuation steps, {:.1} ms",
+        base_report.min_projected_eigenvalue,
+        base_report.max_projected_eigenvalue,
+        report.iterations,
+        report.continuation_steps,
+        report.elapsed_s * 1e3
+    );
+    assert!(report.stable && report.continuation_steps > 0);
+    assert!(report.iterations <= 60, "{} iterations: the stalled attempts ran on", report.iterations);
+    // Reference: the load ramped from the base state in 16 plain Newton steps.
+    let mut reference = Workspace::new(&model);
+    reference.set_state_with_input(&model, &z_base[..model.n_dof], &u_base, &base);
+    for k in 1..=16 {
+        let f = force * (k as f64 / 16.0);
+        let ld = [PointLoad::at(&model, model.length, f, Vector3::zeros()).unwrap()];
+        let step = StaticsInput { actuation: &act, loads: &ld, gravity: model.gravity };
+        solve_statics(&model, &mut reference, &step, true, &plain()).unwrap();
+    }
+    let dq = ws.q().iter().zip(reference.q()).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+    let q_max = reference.q().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let dtip = (tip_frame(&model, ws.q()).p - tip_frame(&model, reference.q()).p).norm();
+    println!("against the 16-step ramp: max |dq| {dq:.2e} (of {q_max:.2e}), tip {dtip:.2e} m");
+    assert!(dq <= 1e-8 * q_max && dtip < 1e-9, "not the ramp's equilibrium: |dq| {dq:.3e}, tip {dtip:.3e} m");
+}
