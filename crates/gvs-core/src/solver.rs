@@ -796,13 +796,13 @@ fn newton(
     // iteration limit.
     let mut poor_run = 0usize;
     for _ in 0..opts.max_iterations {
+        if converged {
+            return Attempt::Converged;
+        }
         if opts.continuation && poor_run >= STALL_ITERATIONS {
             return Attempt::Failed(STALLED);
         }
         let merit_before = merit;
-        if converged {
-            return Attempt::Converged;
-        }
         if !merit.is_finite() {
             return Attempt::Failed("residual is not finite");
         }
