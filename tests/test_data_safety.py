@@ -295,8 +295,9 @@ def test_ctrl_c_exits_130_and_keeps_a_marked_partial_output(tmp_path: Path, log1
         time.sleep(0.02)
     assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
+    stdout, stderr = proc.communicate(timeout=60)
+    # stdout says how many rows a run that was not interrupted estimated.
+    assert proc.returncode == 130, f"exit {proc.returncode}; stderr {stderr!r}; stdout {stdout!r}"
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rdsr: interrupted"), stderr
     assert "est.partial.csv" in lines[0] and "Traceback" not in stderr
