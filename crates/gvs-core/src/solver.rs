@@ -17,8 +17,9 @@
 //!   tangent is always tested on the tangent at its solution (which also serves
 //!   the next warm start's chord steps);
 //! - connected: no Newton step may turn any section of the arm by more than
-//!   [`SolveOptions::max_section_turn`]; a direct solve that does, or that ends
-//!   on an unstable equilibrium, is abandoned for a continuation in load and
+//!   [`SolveOptions::max_section_turn`]; a direct solve that does, that ends
+//!   on an unstable equilibrium, or that stalls (four damped iterations in a
+//!   row that did not halve the residual), is abandoned for a continuation in load and
 //!   actuation from its start (the straight unloaded arm for a cold solve, the
 //!   warm-start state and its inputs otherwise), with a tangent predictor and
 //!   steps that turn no section by more than that bound and end stable.
@@ -51,6 +52,9 @@ pub struct SolveOptions {
     /// Wall-time cap of one solve, s (default 2).
     pub max_time_s: f64,
     /// Retry with load continuation when the direct solve fails (default true).
+    /// With it, an attempt (the direct solve or a continuation corrector) is
+    /// also given up after four damped iterations in a row that did not halve
+    /// the residual; without it, attempts run to `max_iterations`.
     pub continuation: bool,
     /// Largest number of continuation steps (default 200).
     pub max_continuation_steps: usize,
