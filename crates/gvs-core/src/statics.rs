@@ -1,7 +1,7 @@
 //! Statics (M5)-(M8): the equilibrium residual `K q + B(q) u - Q_e(q)` and its
 //! exact tangent `K + sum_k u_k dB_k/dq - dQ_e/dq`, analytic for the actuators
 //! and for the external loads (a second-order recursion,
-//! [`external_forces_tangent`]); the forward-mode dual-number tangent
+//! [`external_forces_tangent`](crate::kinematics::external_forces_tangent)); the forward-mode dual-number tangent
 //! [`tangent_stiffness_dual`] is kept as a reference.
 
 use crate::kinematics::{
