@@ -566,8 +566,10 @@ fn assemble_jacobian(model: &Model, ws: &mut Workspace) {
     let n = model.n_dof;
     let gravity = ws.cur_gravity;
     let m = ws.z.len();
-    for j in 0..m {
-        for i in 0..m {
+    // The top-left n x n block (the tangent) and the couplings are overwritten
+    // below; only the trailing block of the length rows stays zero.
+    for j in n..m {
+        for i in n..m {
             ws.jac[(i, j)] = 0.0;
         }
     }
