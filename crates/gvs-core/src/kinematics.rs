@@ -881,30 +881,29 @@ pub fn external_forces_tangent_recorded(
     scale: f64,
     out: &mut DMatrix<f64>,
 ) {
-    match model.magnus_order() {
-        MagnusOrder::Fourth => tangent_recorded::<2>(model, buf, gravity, loads, sb, scale, false, out),
-        MagnusOrder::Sixth => tangent_recorded::<3>(model, buf, gravity, loads, sb, scale, false, out),
-    }
+    load_tangent(model, buf, gravity, loads, sb, scale, false, out)
 }
 
-/// [`external_forces_tangent_recorded`] for loads without moments (gravity and
-/// dead forces), whose `dQ_e/dq` is symmetric (the Hessian of the loads'
-/// potential): only the entries on and below the diagonal of the n x n block
-/// are added, in about two thirds of the work; the caller mirrors the block
-/// once everything symmetric is in it.
-pub(crate) fn external_forces_tangent_lower(
+/// [`external_forces_tangent_recorded`], or with `lower` (loads without
+/// moments: gravity and dead forces, whose `dQ_e/dq` is symmetric, the Hessian
+/// of the loads' potential) only the entries on and below the diagonal of the
+/// n x n block, in about two thirds of the work; the caller then mirrors the
+/// block once everything symmetric is in it.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn load_tangent(
     model: &Model,
     buf: &ChainBuffer<f64>,
     gravity: &Vector3<f64>,
     loads: &[PointLoad],
     sb: &mut ExternalTangentBuffer,
     scale: f64,
+    lower: bool,
     out: &mut DMatrix<f64>,
 ) {
-    debug_assert!(loads.iter().all(|l| l.moment == Vector3::zeros()), "moments make dQe/dq unsymmetric");
+    debug_assert!(!lower || loads.iter().all(|l| l.moment == Vector3::zeros()), "moments make dQe/dq unsymmetric");
     match model.magnus_order() {
-        MagnusOrder::Fourth => tangent_recorded::<2>(model, buf, gravity, loads, sb, scale, true, out),
-        MagnusOrder::Sixth => tangent_recorded::<3>(model, buf, gravity, loads, sb, scale, true, out),
+        MagnusOrder::Fourth => tangent_recorded::<2>(model, buf, gravity, loads, sb, scale, lower, out),
+        MagnusOrder::Sixth => tangent_recorded::<3>(model, buf, gravity, loads, sb, scale, lower, out),
     }
 }
 

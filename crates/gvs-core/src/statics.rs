@@ -5,8 +5,7 @@
 //! [`tangent_stiffness_dual`] is kept as a reference.
 
 use crate::kinematics::{
-    external_forces, external_forces_record, external_forces_tangent_lower, external_forces_tangent_recorded, forward,
-    ChainBuffer, ExternalTangentBuffer, PointLoad,
+    external_forces, external_forces_record, forward, load_tangent, ChainBuffer, ExternalTangentBuffer, PointLoad,
 };
 use crate::lengths::{
     add_gradient, add_gradient_from_tangents, add_hessians_from_tangents, load_per_tension, path_tangents, slot_strains,
@@ -210,11 +209,12 @@ pub fn tangent_stiffness(
 ) {
     if stiffness_and_actuators(model, buf, q, u, gravity, loads, out) {
         let StaticsBuffer { chain, external_tangent, .. } = buf;
-        if loads.iter().all(|l| l.moment == Vector3::zeros()) {
-            // Gravity and dead forces: the whole tangent is symmetric (K, the
-            // actuators' sum_k u_k d^2 y_k/dq^2 and the loads' potential
-            // Hessian). Its lower half is made, then mirrored.
-            external_forces_tangent_lower(model, chain, gravity, loads, external_tangent, -1.0, out);
+        // Gravity and dead forces: the whole tangent is symmetric (K, the
+        // actuators' sum_k u_k d^2 y_k/dq^2 and the loads' potential Hessian).
+        // Its lower half is made, then mirrored; moments make it unsymmetric.
+        let lower = loads.iter().all(|l| l.moment == Vector3::zeros());
+        load_tangent(model, chain, gravity, loads, external_tangent, -1.0, lower, out);
+        if lower {
             let n = model.n_dof;
             let nr = out.nrows();
             let od = out.as_mut_slice();
@@ -223,8 +223,6 @@ pub fn tangent_stiffness(
                     od[i * nr + j] = od[j * nr + i];
                 }
             }
-        } else {
-            external_forces_tangent_recorded(model, chain, gravity, loads, external_tangent, -1.0, out);
         }
     }
 }
