@@ -405,8 +405,11 @@ fn continuation_tangent(model: &Model, ws: &mut Workspace, input: &StaticsInput<
     prepare(ws, input, lambda);
     evaluate(model, ws, &SolveOptions::default());
     store_rotations(ws);
+    // -dr/dlambda into the tangent, solved in place below.
     if ws.offset_mode {
-        ws.tangent.copy_from_slice(&ws.offset);
+        for (t, o) in ws.tangent.iter_mut().zip(&ws.offset) {
+            *t = -o;
+        }
     } else {
         let dg = input.gravity - ws.prev_gravity;
         ws.load_change.clear();
@@ -418,24 +421,20 @@ fn continuation_tangent(model: &Model, ws: &mut Workspace, input: &StaticsInput<
         }));
         let q = &ws.z[..n];
         external_forces(model, &ws.statics.chain, q, &dg, &ws.load_change, &mut ws.load_change_forces);
-        for i in 0..n {
-            ws.tangent[i] = -ws.load_change_forces[i];
-        }
+        ws.tangent[..n].copy_from_slice(&ws.load_change_forces);
         for (k, a) in model.actuators.iter().enumerate() {
             let da = input.actuation[k] - ws.prev_actuation[k];
             if a.control == Control::Force && da != 0.0 {
                 let col = ws.statics.act_gradient(model, k);
                 for i in 0..n {
-                    ws.tangent[i] += da * col[i];
+                    ws.tangent[i] -= da * col[i];
                 }
             }
         }
         for (l, &k) in ws.length_idx.iter().enumerate() {
-            ws.tangent[n + l] = -(input.actuation[k] - ws.prev_actuation[k]);
+            ws.tangent[n + l] = input.actuation[k] - ws.prev_actuation[k];
         }
     }
-    // tangent = -J^-1 dr/dlambda
-    ws.tangent.iter_mut().for_each(|v| *v = -*v);
     if !ws.jacobian_factored {
         assemble_jacobian(model, ws);
         ws.jacobian_factored = ws.lu.factor(&ws.jac);

@@ -216,13 +216,7 @@ pub fn tangent_stiffness(
         load_tangent(model, chain, gravity, loads, external_tangent, -1.0, lower, out);
         if lower {
             let n = model.n_dof;
-            let nr = out.nrows();
-            let od = out.as_mut_slice();
-            for j in 0..n {
-                for i in j + 1..n {
-                    od[i * nr + j] = od[j * nr + i];
-                }
-            }
+            out.view_mut((0, 0), (n, n)).fill_upper_triangle_with_lower_triangle();
         }
     }
 }
