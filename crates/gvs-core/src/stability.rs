@@ -9,18 +9,21 @@
 //! `H_s = (H + H^T) / 2`, so that the non-conservative part of global-frame
 //! moments does not count as stiffness) with `Z` an orthonormal basis of that
 //! null space from a Householder QR of `B_L`, and take its smallest and largest
-//! eigenvalues: faer's Householder tridiagonalisation (into preallocated
-//! storage: no allocation), then bisection on the Sturm sequence of the
-//! tridiagonal matrix for the two extreme eigenvalues only (to an absolute
+//! eigenvalues: a Householder tridiagonalisation of the lower triangle (into
+//! preallocated storage: no allocation), then bisection on the Sturm sequence of
+//! the tridiagonal matrix for the two extreme eigenvalues only (to an absolute
 //! accuracy of a few units of rounding of its norm, as a full eigensolver; the
 //! other eigenvalues are never needed).
+//!
+//! The tridiagonalisation is the unblocked LAPACK `dsytd2` algorithm, written
+//! here rather than taken from faer: on the projected stiffness of a converged
+//! basis (90 x 90) faer's blocked `tridiag_in_place` took 380-460 us on the
+//! benchmark machine and this one 150 us (its dot products keep four partial
+//! sums, so they vectorise); at these sizes the matrix stays in cache and the
+//! blocking only adds work.
 //! By Sylvester's law of inertia this is the same test as "the bordered KKT
 //! matrix `[[H, B_L], [B_L^T, 0]]` has exactly `n_L` negative eigenvalues".
 
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::evd::tridiag::{tridiag_in_place, tridiag_in_place_scratch};
-use faer::linalg::qr::no_pivoting::factor::recommended_block_size;
-use faer::{Mat, Par};
 use nalgebra::DMatrix;
 
 /// Relative threshold of the stability test: the smallest projected eigenvalue
@@ -42,11 +45,13 @@ pub struct StabilityBuffer {
     vx: Vec<f64>,
     nmat: Vec<f64>,
     y: Vec<f64>,
-    p: Mat<f64>,
-    householder: Mat<f64>,
+    /// `Z^T H_s Z` (`p x p`, column-major, lower triangle), reduced in place.
+    p: Vec<f64>,
+    /// Householder vector and `w` of the tridiagonalisation (length `p`).
+    hv: Vec<f64>,
+    hw: Vec<f64>,
     diag: Vec<f64>,
     offdiag2: Vec<f64>,
-    stack: MemBuffer,
 }
 
 impl core::fmt::Debug for StabilityBuffer {
@@ -59,8 +64,6 @@ impl StabilityBuffer {
     /// Storage for `n` coordinates and `nl` length constraints.
     pub fn new(n: usize, nl: usize) -> Self {
         let p = n.saturating_sub(nl);
-        let req = tridiag_in_place_scratch::<f64>(p, Par::Seq, Default::default());
-        let bs = recommended_block_size::<f64>(p, p).max(1);
         Self {
             n,
             nl,
@@ -72,11 +75,11 @@ impl StabilityBuffer {
             vx: vec![0.0; nl * nl],
             nmat: vec![0.0; nl * nl],
             y: vec![0.0; nl],
-            p: Mat::zeros(p, p),
-            householder: Mat::zeros(bs, p.saturating_sub(1)),
+            p: vec![0.0; p * p],
+            hv: vec![0.0; p],
+            hw: vec![0.0; p],
             diag: vec![0.0; p],
             offdiag2: vec![0.0; p],
-            stack: MemBuffer::new(req),
         }
     }
 }
@@ -158,12 +161,10 @@ pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bo
         for l in 0..k {
             let vcl = buf.vmat[l * n + c];
             let w = &mut buf.wmat[l * n..(l + 1) * n];
-            let mut dot = 0.0;
-            for ((wi, ji), vi) in w.iter_mut().zip(col).zip(&buf.vmat[l * n..(l + 1) * n]) {
+            for (wi, ji) in w.iter_mut().zip(col) {
                 *wi += 0.5 * ji * vcl;
-                dot += ji * vi;
             }
-            w[c] += 0.5 * dot;
+            w[c] += 0.5 * dot(col, &buf.vmat[l * n..(l + 1) * n]);
         }
     }
     // X = W T into `u`, then M = V^T W, N = T^T M T.
@@ -172,8 +173,7 @@ pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bo
     for a in 0..k {
         for b in 0..k {
             // (V^T X)[a][b] = (V^T W T)[a][b]; N = T^T (V^T X).
-            buf.vx[b * k + a] =
-                buf.vmat[a * n..(a + 1) * n].iter().zip(&buf.umat[b * n..(b + 1) * n]).map(|(x, y)| x * y).sum();
+            buf.vx[b * k + a] = dot(&buf.vmat[a * n..(a + 1) * n], &buf.umat[b * n..(b + 1) * n]);
         }
     }
     for a in 0..k {
@@ -190,28 +190,102 @@ pub fn projected_stiffness(jac: &DMatrix<f64>, buf: &mut StabilityBuffer) -> (bo
     if p == 0 {
         return (true, f64::INFINITY, 0.0);
     }
-    // The trailing block: Z^T H Z (its lower triangle, what the tridiagonalisation reads).
+    // The trailing block: Z^T H Z (its lower triangle, what the tridiagonalisation
+    // reads), column by column: (J_ab + J_ba) / 2 - sum_l (U_la V_lb + V_la U_lb).
     for c in 0..p {
         let b = nl + c;
-        for r in c..p {
-            let a = nl + r;
-            let mut x = 0.5 * (at(a, b) + at(b, a));
-            for l in 0..k {
-                x -= buf.umat[l * n + a] * buf.vmat[l * n + b] + buf.vmat[l * n + a] * buf.umat[l * n + b];
+        let col = &mut buf.p[c * p + c..(c + 1) * p];
+        for ((x, a), jab) in col.iter_mut().zip(b..n).zip(&js[b * m + b..b * m + n]) {
+            *x = 0.5 * (jab + js[a * m + b]);
+        }
+        for l in 0..k {
+            let (ul, vl) = (&buf.umat[l * n..(l + 1) * n], &buf.vmat[l * n..(l + 1) * n]);
+            let (ub, vb) = (ul[b], vl[b]);
+            for ((x, ua), va) in col.iter_mut().zip(&ul[b..]).zip(&vl[b..]) {
+                *x -= ua * vb + va * ub;
             }
-            buf.p[(r, c)] = x;
         }
     }
-    let stack = MemStack::new(&mut buf.stack);
-    tridiag_in_place(buf.p.as_mut(), buf.householder.as_mut(), Par::Seq, stack, Default::default());
-    for i in 0..p {
-        buf.diag[i] = buf.p[(i, i)];
-        buf.offdiag2[i] = if i + 1 < p { buf.p[(i + 1, i)].powi(2) } else { 0.0 };
-    }
+    tridiagonalise(&mut buf.p, p, &mut buf.diag, &mut buf.offdiag2, &mut buf.hv, &mut buf.hw);
     let (lo, top) = extreme_eigenvalues(&buf.diag, &buf.offdiag2[..p - 1]);
     let hi = lo.abs().max(top.abs());
     let stable = lo.is_finite() && lo > STABILITY_TOLERANCE * hi;
     (stable, lo, hi)
+}
+
+/// `a . b`, with four partial sums (a single running sum is a chain of
+/// dependent additions that does not vectorise).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let len = a.len().min(b.len());
+    let q = len - len % 4;
+    let mut acc = [0.0f64; 4];
+    for (a4, b4) in a[..q].chunks_exact(4).zip(b[..q].chunks_exact(4)) {
+        for t in 0..4 {
+            acc[t] += a4[t] * b4[t];
+        }
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for i in q..len {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+/// Householder reduction of the symmetric `n x n` matrix whose lower triangle is
+/// in `a` (column-major; overwritten) to a tridiagonal matrix with the same
+/// eigenvalues: its diagonal into `d`, its squared off-diagonal into `e2`
+/// (`e2[n - 1] = 0`); `v` and `w` (length `n`) are scratch. Step `k` reflects
+/// rows and columns `k + 1..` with `P = I - beta v v^T` chosen so that `P x = alpha e_1`
+/// for the sub-column `x` of column `k`, and updates the trailing block by
+/// `A <- A - v w^T - w v^T` with `w = beta A v - (beta^2 / 2) (v^T A v) v` (LAPACK's `dsytd2`).
+fn tridiagonalise(a: &mut [f64], n: usize, d: &mut [f64], e2: &mut [f64], v: &mut [f64], w: &mut [f64]) {
+    if n == 0 {
+        return;
+    }
+    for k in 0..n - 1 {
+        let m = n - k - 1;
+        let off = k + 1;
+        d[k] = a[k * n + k];
+        let x = &a[k * n + off..(k + 1) * n];
+        let norm2 = dot(x, x);
+        let x0 = x[0];
+        if norm2 == 0.0 || m == 1 {
+            // Nothing to annihilate below the sub-diagonal.
+            e2[k] = x0 * x0;
+            continue;
+        }
+        let norm = norm2.sqrt();
+        e2[k] = norm2;
+        // v = x - alpha e_1 with alpha = -sign(x0) |x|: |v|^2 = 2 (|x|^2 + |x0| |x|).
+        let (v, w) = (&mut v[..m], &mut w[..m]);
+        v.copy_from_slice(x);
+        v[0] = if x0 >= 0.0 { x0 + norm } else { x0 - norm };
+        let beta = 1.0 / (norm2 + x0.abs() * norm);
+        // w = A v on the trailing block (its lower triangle, column by column).
+        w.fill(0.0);
+        for j in 0..m {
+            let c = &a[(off + j) * n + off + j..(off + j + 1) * n];
+            let vj = v[j];
+            for (wi, ci) in w[j + 1..].iter_mut().zip(&c[1..]) {
+                *wi += ci * vj;
+            }
+            w[j] += c[0] * vj + dot(&c[1..], &v[j + 1..]);
+        }
+        let s = 0.5 * beta * beta * dot(w, v);
+        for (wi, vi) in w.iter_mut().zip(v.iter()) {
+            *wi = beta * *wi - s * vi;
+        }
+        for j in 0..m {
+            let (vj, wj) = (v[j], w[j]);
+            let c = &mut a[(off + j) * n + off + j..(off + j + 1) * n];
+            for ((ci, vi), wi) in c.iter_mut().zip(&v[j..]).zip(&w[j..]) {
+                *ci -= vi * wj + wi * vj;
+            }
+        }
+    }
+    d[n - 1] = a[n * n - 1];
+    e2[n - 1] = 0.0;
 }
 
 /// `out += scale A B` for column-major `A` (`n x k`), `B` (`k x k`) and `out` (`n x k`).
@@ -346,6 +420,56 @@ mod tests {
             assert!((lo - want).abs() <= 1e-12 * hi.max(1.0), "n {n} nl {nl}: {lo} vs {want}");
             assert!((hi - want_hi).abs() <= 1e-12 * hi.max(1.0), "n {n} nl {nl}: largest {hi} vs {want_hi}");
             assert_eq!(stable, want > STABILITY_TOLERANCE * hi);
+        }
+    }
+
+    #[test]
+    fn tridiagonalisation_keeps_every_eigenvalue() {
+        // Random symmetric matrices of several sizes, a diagonal one (nothing to
+        // annihilate) and one that is already tridiagonal with a zero sub-column.
+        let mut seed = 777u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let mut cases: Vec<DMatrix<f64>> = [1, 2, 3, 5, 17, 90]
+            .iter()
+            .map(|&n| {
+                let a = DMatrix::from_fn(n, n, |_, _| rnd());
+                &a + a.transpose()
+            })
+            .collect();
+        cases.push(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![3.0, -1.0, 2.0, 0.5])));
+        let mut t = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, 2.0, 3.0, 4.0, 5.0]));
+        for (i, x) in [(0, 0.5), (2, -0.7), (3, 0.0)] {
+            t[(i + 1, i)] = x;
+            t[(i, i + 1)] = x;
+        }
+        cases.push(t);
+        for a in cases {
+            let n = a.nrows();
+            let mut lower = a.as_slice().to_vec();
+            let (mut d, mut e2, mut v, mut w) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            tridiagonalise(&mut lower, n, &mut d, &mut e2, &mut v, &mut w);
+            assert_eq!(e2[n - 1], 0.0);
+            let mut tri = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d.clone()));
+            for i in 0..n.saturating_sub(1) {
+                assert!(e2[i] >= 0.0);
+                tri[(i + 1, i)] = e2[i].sqrt();
+                tri[(i, i + 1)] = e2[i].sqrt();
+            }
+            let sorted = |m: DMatrix<f64>| {
+                let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
+                e.sort_by(f64::total_cmp);
+                e
+            };
+            let scale = a.norm();
+            for (x, y) in sorted(tri).iter().zip(sorted(a.clone())) {
+                assert!((x - y).abs() <= 1e-13 * scale, "n {n}: eigenvalue {x} vs {y}");
+            }
+            let (lo, hi) = if n > 1 { extreme_eigenvalues(&d, &e2[..n - 1]) } else { (d[0], d[0]) };
+            let want = sorted(a.clone());
+            assert!((lo - want[0]).abs() <= 1e-13 * scale && (hi - want[n - 1]).abs() <= 1e-13 * scale);
         }
     }
 
