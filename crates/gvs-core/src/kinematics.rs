@@ -588,8 +588,8 @@ impl StepTangent {
 }
 
 impl Sixth<f64> {
-    /// Second derivatives of `y . Omega` with respect to the strains at the
-    /// Gauss points: block `[g][k]` (6 x 6) is `d^2 (y . Omega) / dxi_g dxi_k`.
+    /// Second derivatives of `y . Omega` with respect to the moments: block
+    /// `[s][t]` (6 x 6) is `d^2 (y . Omega) / dB_s dB_t` (block `[2][2]` is zero).
     ///
     /// With `w . [X, Y] = X^T P(w) Y`, `P(w) = -Lambda(w)`, `w1 = ad_B1^T y`,
     /// `w11 = ad_B1^T w1`, `w2 = ad_B2^T y`, the blocks over the moments are
@@ -597,9 +597,9 @@ impl Sixth<f64> {
     /// `M5 = -(P ad_C + P ad_B1 ad_B2 + P(w1) ad_B2)`;
     /// `H12 = a1 P + a4 (P(w2) - (P ad_B2)^T) + a5 (P ad_B1^2 + P(w1) ad_B1 + P(w11))`;
     /// `H13 = a3 (P ad_B1 + P(w1))`, `H22 = a4 (P ad_B1 + (P ad_B1)^T)`,
-    /// `H23 = a2 P`, `H33 = 0` (`Omega` is linear in `B3`); the moments are linear
-    /// in the strains, so the blocks map to the Gauss points by `M6_MOMENTS`.
-    fn hessian_points(&self, y: &Vector6<f64>, h: f64) -> [[Matrix6<f64>; 3]; 3] {
+    /// `H23 = a2 P`, `H33 = 0` (`Omega` is linear in `B3`). The moments are linear
+    /// in the strains (`M6_MOMENTS`), so [`SoftStep`] works on them directly.
+    fn hessian_moments(&self, y: &Vector6<f64>) -> [[Matrix6<f64>; 3]; 3] {
         let [b1, b2, b3] = &self.b;
         let a = M6;
         let pm = |w: &Vector6<f64>| -lambda_matrix(w);
@@ -617,21 +617,7 @@ impl Sixth<f64> {
         let h13 = (pad1 + p1) * a[2];
         let h22 = (pad1 + pad1.transpose()) * a[3];
         let h23 = p * a[1];
-        let hb = [[h11, h12, h13], [h12.transpose(), h22, h23], [h13.transpose(), h23.transpose(), Matrix6::zeros()]];
-        std::array::from_fn(|g| {
-            std::array::from_fn(|k| {
-                let mut x = Matrix6::zeros();
-                for (s, row) in hb.iter().enumerate() {
-                    for (t, blk) in row.iter().enumerate() {
-                        let c = M6_MOMENTS[s][g] * M6_MOMENTS[t][k] * h * h;
-                        if c != 0.0 && !(s == 2 && t == 2) {
-                            x += blk * c;
-                        }
-                    }
-                }
-                x
-            })
-        })
+        [[h11, h12, h13], [h12.transpose(), h22, h23], [h13.transpose(), h23.transpose(), Matrix6::zeros()]]
     }
 }
 
@@ -640,7 +626,12 @@ impl Sixth<f64> {
 /// is `sum_g Phi_g,j A_{G i + g}` for its component `comp_i` (the i-th active
 /// one), with the atoms `A_{G i + g} = (dOmega/dxi_g) e_comp`. Fourth order
 /// (`G = 2`): `A_{2i} = (h/2 - c ad_xi2) e_comp`, `A_{2i+1} = (h/2 + c ad_xi1) e_comp`,
-/// `c = sqrt(3) h^2 / 12`; sixth order (`G = 3`): [`Sixth::d_apply`]. So `T S`
+/// `c = sqrt(3) h^2 / 12`. Sixth order (`G = 3`): the atoms are taken on the
+/// moments instead of the Gauss points, `A_{3i+s} = (dOmega/dB_s) e_comp`
+/// ([`Sixth::d_apply`]) with `Phi_s = h sum_g M6_MOMENTS[s][g] Phi_g` (the moments'
+/// own basis values), so the second derivatives of the step are used on the
+/// moments as [`Sixth::hessian_moments`] gives them, without a change of
+/// variables per step. So `T S`
 /// and the own-link block `S^T M S` are computed on the (at most 18) atoms,
 /// not on the columns.
 struct SoftStep<const G: usize> {
@@ -655,7 +646,7 @@ struct SoftStep<const G: usize> {
     g: [[f64; MAX_ATOMS]; MAX_ATOMS],
     /// Link columns `[start, end)` of each atom group's component.
     range: [(usize, usize); 6],
-    /// `Phi` at the step's Gauss points, per link column.
+    /// `Phi` at the step's Gauss points (sixth order: of its moments), per link column.
     phi: [[f64; MAX_LINK_DOF]; G],
     /// First atom of each link column.
     atom: [usize; MAX_LINK_DOF],
@@ -700,8 +691,7 @@ impl<const G: usize> SoftStep<G> {
             if let Some(six) = &sixth {
                 let mut e = Vector6::zeros();
                 e[comp] = 1.0;
-                let a = moments_to_points(&six.d_apply(&e), h);
-                atoms[k..k + 3].copy_from_slice(&a);
+                atoms[k..k + 3].copy_from_slice(&six.d_apply(&e));
             } else {
                 let mut a1 = ad2.column(comp) * -c;
                 let mut a2 = ad1.column(comp) * c;
@@ -715,8 +705,15 @@ impl<const G: usize> SoftStep<G> {
             self.range[k / G] = (j, j + p + 1);
             for d in 0..=p {
                 self.atom[j] = k;
-                for g in 0..G {
-                    self.phi[g][j] = b[g].p[d];
+                if G == 3 {
+                    let pg = [b[0].p[d], b[1].p[d], b[2].p[d]];
+                    for (row, m) in self.phi.iter_mut().zip(&M6_MOMENTS) {
+                        row[j] = h * (m[0] * pg[0] + m[1] * pg[1] + m[2] * pg[2]);
+                    }
+                } else {
+                    for g in 0..G {
+                        self.phi[g][j] = b[g].p[d];
+                    }
                 }
                 j += 1;
             }
@@ -731,13 +728,13 @@ impl<const G: usize> SoftStep<G> {
             }
         }
         if let Some(six) = &sixth {
-            let hp = six.hessian_points(&st.y, h);
+            let hm = six.hessian_moments(&st.y);
             for ki in 0..na / 3 {
                 for kj in 0..na / 3 {
                     let (ci, cj) = (self.comp[ki], self.comp[kj]);
-                    for (g, row) in hp.iter().enumerate() {
-                        for (k, blk) in row.iter().enumerate() {
-                            self.g[3 * ki + g][3 * kj + k] += blk[(ci, cj)];
+                    for (s, row) in hm.iter().enumerate() {
+                        for (t, blk) in row.iter().enumerate().take(if s == 2 { 2 } else { 3 }) {
+                            self.g[3 * ki + s][3 * kj + t] += blk[(ci, cj)];
                         }
                     }
                 }
@@ -1262,7 +1259,19 @@ mod tests {
             }
         }
         // d^2 (y . Omega) by central differences of the transposed first derivative.
-        let hp = six.hessian_points(&y, h);
+        // On the Gauss points: d^2/dxi_g dxi_k = sum_st h^2 M[s][g] M[t][k] d^2/dB_s dB_t.
+        let hm = six.hessian_moments(&y);
+        let hp: [[Matrix6<f64>; 3]; 3] = std::array::from_fn(|g| {
+            std::array::from_fn(|k| {
+                let mut x = Matrix6::zeros();
+                for (s, row) in hm.iter().enumerate() {
+                    for (t, blk) in row.iter().enumerate() {
+                        x += blk * (M6_MOMENTS[s][g] * M6_MOMENTS[t][k] * h * h);
+                    }
+                }
+                x
+            })
+        });
         let scale = hp.iter().flatten().map(|m| m.abs().max()).fold(0.0, f64::max);
         let eps = 1e-6;
         for k in 0..3 {
