@@ -668,6 +668,9 @@ impl<const G: usize> SoftStep<G> {
     /// Atoms, `T A` and the block of `d(S^T T(Omega)^T v)/dq` at fixed `v`:
     /// `S^T Z S + sum_{g,k} Phi_g^T d^2(y . Omega)/dxi_g dxi_k Phi_k`, `y = T^T v`
     /// (fourth order: `c (Phi2^T Lambda(y) Phi1 - Phi1^T Lambda(y) Phi2)`).
+    /// With `lower`, only the atom blocks that [`SoftStep::expand`] reads for
+    /// the lower half are made (row group at or after the column group).
+    #[allow(clippy::too_many_arguments)]
     fn fill(
         &mut self,
         basis: &StrainBasis,
@@ -676,6 +679,7 @@ impl<const G: usize> SoftStep<G> {
         om: &Vector6<f64>,
         h: f64,
         v: &Vector6<f64>,
+        lower: bool,
     ) {
         let st = StepTangent::new(om, v);
         let mut atoms = [Vector6::zeros(); MAX_ATOMS];
@@ -723,14 +727,15 @@ impl<const G: usize> SoftStep<G> {
         for l in 0..na {
             self.ta[l] = t * atoms[l];
             let za = z * atoms[l];
-            for k in 0..na {
+            let k0 = if lower { l - l % G } else { 0 };
+            for k in k0..na {
                 self.g[k][l] = atoms[k].dot(&za);
             }
         }
         if let Some(six) = &sixth {
             let hm = six.hessian_moments(&st.y);
             for ki in 0..na / 3 {
-                for kj in 0..na / 3 {
+                for kj in 0..if lower { ki + 1 } else { na / 3 } {
                     let (ci, cj) = (self.comp[ki], self.comp[kj]);
                     for (s, row) in hm.iter().enumerate() {
                         for (t, blk) in row.iter().enumerate().take(if s == 2 { 2 } else { 3 }) {
@@ -744,7 +749,7 @@ impl<const G: usize> SoftStep<G> {
             // pair against columns of the first, and the opposite.
             let lam = lambda_matrix(&st.y);
             for ki in 0..na / 2 {
-                for kj in 0..na / 2 {
+                for kj in 0..if lower { ki + 1 } else { na / 2 } {
                     let x = c * lam[(self.comp[ki], self.comp[kj])];
                     self.g[2 * ki + 1][2 * kj] += x;
                     self.g[2 * ki][2 * kj + 1] -= x;
@@ -938,7 +943,7 @@ fn tangent_recorded<const G: usize>(
         // The segment step: its own-link block and L = (T S)^T Lambda(v).
         if let Some(s) = soft {
             let v = seg_wrench[si];
-            step.fill(&s.basis, &model.segment_basis[si], &buf.xi[si], &buf.omega[si], seg.h, &v);
+            step.fill(&s.basis, &model.segment_basis[si], &buf.xi[si], &buf.omega[si], seg.h, &v, lower);
             step.expand(out.as_mut_slice(), nr, offset, scale, lower);
             let lt = lambda_matrix(&v).transpose();
             let mut la = [Vector6::zeros(); MAX_ATOMS];
@@ -968,7 +973,7 @@ fn tangent_recorded<const G: usize>(
             f_sum += f;
             if let Some(s) = soft {
                 let vp = join(&(m + r.cross(&f)), &f);
-                step.fill(&s.basis, &p.b, &xi, &om, p.a, &vp);
+                step.fill(&s.basis, &p.b, &xi, &om, p.a, &vp, lower);
                 let (mut ha, mut pa) = ([Vector3::zeros(); MAX_ATOMS], [Vector3::zeros(); MAX_ATOMS]);
                 for k in 0..step.na {
                     let x = step.ta[k];
@@ -979,7 +984,7 @@ fn tangent_recorded<const G: usize>(
                 // (T S)^T H (T S).
                 for k in 0..step.na {
                     let xa = ang(&step.ta[k]);
-                    for j in 0..step.na {
+                    for j in 0..if lower { k - k % G + G } else { step.na } {
                         step.g[k][j] += xa.dot(&ha[j]);
                     }
                 }
