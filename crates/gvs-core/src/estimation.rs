@@ -412,10 +412,16 @@ pub struct Estimator {
     /// (a restart point when a fit is implausible), valid when `has_previous`.
     previous: Estimate,
     has_previous: bool,
-    /// Stability of the forward state of the last reduced Jacobian (its exact
-    /// tangent): (stable, smallest projected eigenvalue). The inner forward
-    /// solves skip their own test; the estimate is tested once, here.
-    last_stability: (bool, f64),
+    /// The bordered Jacobian (exact tangent) of the forward state of the last
+    /// reduced Jacobian, valid when `stability_jac_valid`: the inner forward
+    /// solves skip their own stability test, and the estimate is tested once, on
+    /// this tangent, only when it is the final one ([`Estimator::final_stability`];
+    /// an estimate takes several reduced Jacobians, and the test of a 90-coordinate
+    /// projected stiffness costs a third of one).
+    stability_jac: DMatrix<f64>,
+    stability_jac_valid: bool,
+    /// (stable, smallest projected eigenvalue) of `stability_jac`, once tested.
+    last_stability: Option<(bool, f64)>,
     /// Working storage (taken out for the duration of a call).
     buffers: Option<Box<Buffers>>,
 }
@@ -675,7 +681,9 @@ impl Estimator {
             clock: None,
             previous: Estimate::default(),
             has_previous: false,
-            last_stability: (true, f64::NAN),
+            stability_jac: DMatrix::zeros(0, 0),
+            stability_jac_valid: false,
+            last_stability: None,
             buffers: None,
         };
         let (rows, np, na) = (est.n_rows(), est.n_params(), est.model.actuators.len());
@@ -683,6 +691,7 @@ impl Estimator {
         est.last_du = DMatrix::zeros(na, np);
         est.last_p = vec![0.0; np];
         est.du = DMatrix::zeros(na, np);
+        est.stability_jac = DMatrix::zeros(est.ws.jac.nrows(), est.ws.jac.ncols());
         est.buffers = Some(Box::new(Buffers::new(&est)));
         Ok(est)
     }
@@ -699,7 +708,23 @@ impl Estimator {
     pub fn forget(&mut self) {
         self.has_last_g = false;
         self.has_previous = false;
-        self.last_stability = (true, f64::NAN);
+        self.stability_jac_valid = false;
+        self.last_stability = None;
+    }
+
+    /// (stable, smallest projected eigenvalue) of the forward state of the last
+    /// reduced Jacobian, tested on its exact tangent at the first call after it;
+    /// `(true, NaN)` before any.
+    fn final_stability(&mut self) -> (bool, f64) {
+        if let Some(s) = self.last_stability {
+            return s;
+        }
+        if !self.stability_jac_valid {
+            return (true, f64::NAN);
+        }
+        let (stable, lo, _) = crate::stability::projected_stiffness(&self.stability_jac, &mut self.ws.stability);
+        self.last_stability = Some((stable, lo));
+        (stable, lo)
     }
 
     fn n_force_params(&self) -> usize {
@@ -780,7 +805,7 @@ impl Estimator {
         let input = StaticsInput { actuation: act, loads, gravity: self.model.gravity };
         let mut opts = self.settings.forward;
         // The stability of the estimated state is tested once on the exact
-        // tangent of its reduced Jacobian (`last_stability`), not in every trial.
+        // tangent of its final reduced Jacobian (`final_stability`), not in every trial.
         opts.check_stability = false;
         // A trial step whose forward solve does not converge directly from the current
         // state is rejected (the damping grows and the step shrinks): no load
@@ -841,8 +866,9 @@ impl Estimator {
         let n = model.n_dof;
         let input = StaticsInput { actuation: &w.act, loads: &w.loads, gravity: model.gravity };
         evaluate_system(model, &mut self.ws, &input, true)?;
-        let (stable, lo, _) = crate::stability::projected_stiffness(&self.ws.jac, &mut self.ws.stability);
-        self.last_stability = (stable, lo);
+        self.stability_jac.copy_from(&self.ws.jac);
+        self.stability_jac_valid = true;
+        self.last_stability = None;
         if !self.ws.lu.factor(&self.ws.jac) {
             return Err(Error::arg("actuator_lengths", "the forward problem is singular at this configuration"));
         }
@@ -1421,12 +1447,14 @@ impl Estimator {
         est.optimality = optimality;
         est.start = kind;
         est.status = self.classify(est);
-        if converged && exact && stop.is_none() && !self.last_stability.0 {
-            stop = Some(format!(
-                "the estimated shape is an unstable equilibrium (smallest projected stiffness eigenvalue {:.3e}): \
-                 not a state the arm can hold",
-                self.last_stability.1
-            ));
+        if converged && exact && stop.is_none() {
+            let (stable, lo) = self.final_stability();
+            if !stable {
+                stop = Some(format!(
+                    "the estimated shape is an unstable equilibrium (smallest projected stiffness eigenvalue {lo:.3e}): \
+                     not a state the arm can hold"
+                ));
+            }
         }
         run.stop = stop;
         run.du.copy_from(&self.du);
