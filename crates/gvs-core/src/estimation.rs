@@ -1881,3 +1881,41 @@ impl Tracker {
         self.stale_samples = 0;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::evaluate_system;
+    use crate::stability::{projected_stiffness, StabilityBuffer};
+    use crate::{LoadSpec, Workspace};
+
+    /// The stability an estimate is judged by is that of its final state: the
+    /// same as a projected-stiffness test on the tangent assembled afresh there.
+    #[test]
+    fn final_stability_is_that_of_the_final_state() {
+        let model = Model::paper();
+        let act = model.actuation_from_rod_lengths(&[0.15, 0.163, 0.163, 0.319, 0.313, 0.319]).unwrap();
+        let load = [LoadSpec { at: model.length, force: Vector3::new(0.5, -1.0, 1.5), moment: Vector3::zeros() }];
+        let truth = model.solve(&act, &load, None, None, &SolveOptions::default()).unwrap();
+        let settings = EstimatorSettings { force_points: vec![model.length], ..Default::default() };
+        let mut est = Estimator::new(&model, settings).unwrap();
+        assert!(est.final_stability().1.is_nan(), "no estimate yet: nothing tested");
+        let e = est.estimate(&truth.actuator_lengths, &truth.sensor_lengths, None).unwrap();
+        assert_eq!(e.status, EstimateStatus::Ok);
+        let (stable, lo) = est.final_stability();
+
+        let mut ws = Workspace::new(&model);
+        ws.set_state(&model, &e.q, &e.u);
+        let loads = [PointLoad::at(&model, model.length, e.forces[0], Vector3::zeros()).unwrap()];
+        let input = StaticsInput { actuation: &truth.actuator_lengths, loads: &loads, gravity: model.gravity };
+        evaluate_system(&model, &mut ws, &input, true).unwrap();
+        let n = model.n_dof;
+        let mut buf = StabilityBuffer::new(n, ws.jac.nrows() - n);
+        let (want_stable, want_lo, hi) = projected_stiffness(&ws.jac, &mut buf);
+        assert!(stable && want_stable);
+        assert!((lo - want_lo).abs() <= 1e-10 * hi, "{lo} vs {want_lo} (largest {hi})");
+
+        est.forget();
+        assert!(est.final_stability().1.is_nan(), "a forgotten estimator has tested nothing");
+    }
+}
