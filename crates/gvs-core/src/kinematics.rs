@@ -284,32 +284,6 @@ fn add_s_transpose<T: Real>(
     }
 }
 
-/// Column `j` (of the link's own coordinates) of `S` (see [`add_s_transpose`]).
-fn s_column(
-    basis: &StrainBasis,
-    b: &[BasisPoint; MAX_GAUSS],
-    xi: &[Vector6<f64>; MAX_GAUSS],
-    h: f64,
-    m: MagnusOrder,
-    j: usize,
-) -> Vector6<f64> {
-    let (comp, v1) = basis.column_entry(&b[0], j);
-    let (_, v2) = basis.column_entry(&b[1], j);
-    let mut e = Vector6::zeros();
-    e[comp] = 1.0;
-    match m {
-        MagnusOrder::Fourth => {
-            let c = SQRT3_12 * h * h;
-            e * (0.5 * h * (v1 + v2)) + (ad_apply(&xi[0], &e) * v2 - ad_apply(&xi[1], &e) * v1) * c
-        }
-        MagnusOrder::Sixth => {
-            let (_, v3) = basis.column_entry(&b[2], j);
-            let atoms = moments_to_points(&Sixth::new(xi, h).d_apply(&e), h);
-            atoms[0] * v1 + atoms[1] * v2 + atoms[2] * v3
-        }
-    }
-}
-
 /// Generalised external forces `Q_e(q)` (M8) of gravity `a_g` (global, m/s^2)
 /// on every mass point and of the point loads, written into `out` (length n).
 /// Needs [`forward`] on `buf` first. Returns the total external wrench
@@ -1125,11 +1099,38 @@ fn step_jacobian(
     let adinv = g.adjoint_inv();
     tmp.copy_from(j);
     if let LinkKind::Soft(s) = &model.links[link].kind {
+        // Column j of T S is sum_g Phi_g,j (T A_g) over the Gauss points, with the
+        // atoms A_g = (dOmega/dxi_g) e_comp of its strain component: the atoms
+        // are made once per component, not once per column.
         let t = tangent(om);
-        for c in 0..s.basis.n_dof() {
-            let col = t * s_column(&s.basis, b, xi, h, s.magnus, c);
-            for r in 0..6 {
-                tmp[(r, s.dof_offset + c)] += col[r];
+        let sixth = (s.magnus == MagnusOrder::Sixth).then(|| Sixth::new(xi, h));
+        let c4 = SQRT3_12 * h * h;
+        for (comp, order) in s.basis.orders.iter().enumerate() {
+            let Some(p) = *order else { continue };
+            let mut e = Vector6::zeros();
+            e[comp] = 1.0;
+            let mut ta = [Vector6::zeros(); MAX_GAUSS];
+            let points = match &sixth {
+                Some(six) => {
+                    for (x, a) in ta.iter_mut().zip(moments_to_points(&six.d_apply(&e), h)) {
+                        *x = t * a;
+                    }
+                    3
+                }
+                None => {
+                    ta[0] = t * (e * (0.5 * h) - ad_apply(&xi[1], &e) * c4);
+                    ta[1] = t * (e * (0.5 * h) + ad_apply(&xi[0], &e) * c4);
+                    2
+                }
+            };
+            let first = s.dof_offset + s.basis.column(comp, 0).expect("active component");
+            for d in 0..=p {
+                let mut col = ta[0] * b[0].p[d];
+                for (x, bg) in ta.iter().zip(b).take(points).skip(1) {
+                    col += x * bg.p[d];
+                }
+                let mut dst = tmp.fixed_view_mut::<6, 1>(0, first + d);
+                dst += col;
             }
         }
     }

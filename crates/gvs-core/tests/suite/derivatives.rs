@@ -16,17 +16,27 @@ fn test_q(n: usize) -> Vec<f64> {
 
 #[test]
 fn kinematic_jacobian_matches_finite_differences() {
-    let model = general_model();
+    // Both Magnus steps: the fourth-order one and the sixth-order one (three
+    // Gauss points per step, its dOmega/dxi in closed form).
+    let sixth = GENERAL_TOML.replacen("[discretization]\n", "[discretization]\nmagnus_order = 6\n", 1);
+    let sixth = gvs_core::Model::from_toml_str(&sixth).unwrap();
+    assert_eq!(sixth.magnus_order(), gvs_core::model::MagnusOrder::Sixth);
+    for model in [general_model(), sixth] {
+        kinematic_jacobian_of(&model);
+    }
+}
+
+fn kinematic_jacobian_of(model: &gvs_core::Model) {
     let q = test_q(model.n_dof);
     let eps = 1e-6;
     for x in [0.0, 0.013, 0.1, 0.2, 0.215, 0.23, 0.31, model.length] {
         let sol_j = {
-            let mut buf = gvs_core::kinematics::ChainBuffer::new(&model);
-            gvs_core::kinematics::forward(&model, &mut buf, &q);
-            gvs_core::kinematics::jacobian_at(&model, &buf, &q, &model.locate(x).unwrap())
+            let mut buf = gvs_core::kinematics::ChainBuffer::new(model);
+            gvs_core::kinematics::forward(model, &mut buf, &q);
+            gvs_core::kinematics::jacobian_at(model, &buf, &q, &model.locate(x).unwrap())
         };
         let (g, j) = sol_j;
-        let g0 = frame_at_x(&model, &q, x);
+        let g0 = frame_at_x(model, &q, x);
         assert!((g.matrix() - g0.matrix()).abs().max() < 1e-14);
         let mut max_err: f64 = 0.0;
         let scale = j.abs().max().max(1e-3);
@@ -34,7 +44,7 @@ fn kinematic_jacobian_matches_finite_differences() {
             let (mut qp, mut qm) = (q.clone(), q.clone());
             qp[c] += eps;
             qm[c] -= eps;
-            let dg = (frame_at_x(&model, &qp, x).matrix() - frame_at_x(&model, &qm, x).matrix()) / (2.0 * eps);
+            let dg = (frame_at_x(model, &qp, x).matrix() - frame_at_x(model, &qm, x).matrix()) / (2.0 * eps);
             let fd = vee(&(g0.inverse().matrix() * dg));
             max_err = max_err.max((fd - j.column(c)).abs().max());
         }
