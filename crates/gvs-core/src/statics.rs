@@ -183,12 +183,17 @@ pub fn equilibrium_residual(
         let s = model.soft(slot.link).expect("length slots lie on soft links");
         s.basis.add_transpose(&slot.basis, f, &mut buf.bu[s.dof_offset..]);
     }
-    for (i, o) in out.iter_mut().enumerate().take(n) {
-        let mut kq = 0.0;
-        for (j, qj) in q.iter().enumerate() {
-            kq += model.stiffness[(i, j)] * qj;
+    // K q column by column (contiguous columns of the column-major K, so the
+    // updates vectorise; a row-wise dot product would stride through K).
+    for ((o, b), e) in out[..n].iter_mut().zip(&buf.bu).zip(&buf.qe) {
+        *o = b - e;
+    }
+    for (col, &qj) in model.stiffness.as_slice().chunks_exact(n).zip(q) {
+        if qj != 0.0 {
+            for (o, k) in out[..n].iter_mut().zip(col) {
+                *o += k * qj;
+            }
         }
-        *o = kq + buf.bu[i] - buf.qe[i];
     }
 }
 
