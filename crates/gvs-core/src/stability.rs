@@ -398,14 +398,18 @@ mod tests {
         extremes(p.symmetric_eigenvalues())
     }
 
+    /// Seeded pseudo-random numbers, uniform in [-1, 1) (a linear congruential generator).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        }
+    }
+
     #[test]
     fn matches_an_explicit_null_space_projection() {
         // A seeded pseudo-random symmetric indefinite H and a random B_L.
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rnd = uniform(12345);
         for (n, nl) in [(6, 0), (7, 2), (12, 5), (18, 6), (40, 6), (96, 6)] {
             let a = DMatrix::from_fn(n, n, |_, _| rnd());
             let h = &a * a.transpose() - DMatrix::identity(n, n) * 0.8 + DMatrix::from_fn(n, n, |_, _| 0.05 * rnd());
@@ -427,11 +431,7 @@ mod tests {
     fn tridiagonalisation_keeps_every_eigenvalue() {
         // Random symmetric matrices of several sizes, a diagonal one (nothing to
         // annihilate) and one that is already tridiagonal with a zero sub-column.
-        let mut seed = 777u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rnd = uniform(777);
         let mut cases: Vec<DMatrix<f64>> = [1, 2, 3, 5, 17, 90]
             .iter()
             .map(|&n| {
