@@ -42,13 +42,16 @@ estimated so far in :func:`rdsr._atomic.partial_path` (``est.partial.csv``), mar
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Union
@@ -215,6 +218,26 @@ def _output_column(name: str) -> tuple[str, str, str]:
 _INTEGER_FIELDS = frozenset({"converged", "iterations", "status_code"})
 
 
+@contextlib.contextmanager
+def _ctrl_c_deferred() -> Iterator[None]:
+    """Holds a Ctrl-C (SIGINT) that arrives inside the block until the block ends, so
+    that a chunk's rows are written and counted as one: an interrupt in the middle of
+    a write would leave rows in the output that its row count (the partial output's
+    metadata) does not include. Only the main thread receives signals; elsewhere the
+    block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[Any] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(frame))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if held and callable(previous):
+            previous(signal.SIGINT, held[0])
+
+
 class _Output:
     """CSV or MCAP output of estimate rows, put in place (or kept as partial) at the end."""
 
@@ -247,6 +270,15 @@ class _Output:
         chunk: LogData,
         rows: list[tuple[float, dict[str, float], str, str]],
         estimates: list[Any] | None = None,
+    ) -> None:
+        with _ctrl_c_deferred():
+            self._write(chunk, rows, estimates)
+
+    def _write(
+        self,
+        chunk: LogData,
+        rows: list[tuple[float, dict[str, float], str, str]],
+        estimates: list[Any] | None,
     ) -> None:
         if self.mcap:
             ests = estimates if estimates is not None else [None] * len(rows)
